@@ -10,8 +10,10 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <memory>
 #include <string>
 #include <thread>
@@ -89,11 +91,18 @@ int runView(const ViewArgs& a) {
     }
     auto& srv = **server;
     if (!a.tokenFile.empty()) {
+        const std::string u = a.bind == "0.0.0.0" ? srv.url("127.0.0.1") : a.bind == "::" ? srv.url("::1") : srv.url();
         const int fd = ::open(a.tokenFile.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0600);
-        FILE* f = fd >= 0 ? ::fdopen(fd, "w") : nullptr;
-        if (!f || std::fprintf(f, "%s\n", srv.url().c_str()) < 0 || std::fclose(f) != 0) {
-            std::fprintf(stderr, "vmdsm view: error: cannot write --url-file %s (it must not exist yet)\n",
-                         a.tokenFile.c_str());
+        const int err = errno;
+        bool ok = false;
+        if (fd >= 0) {
+            const std::string line = u + "\n";
+            ok = ::write(fd, line.data(), line.size()) == ssize_t(line.size());
+            ok = (::close(fd) == 0) && ok;
+        }
+        if (!ok) {
+            std::fprintf(stderr, "vmdsm view: error: cannot write --url-file %s: %s\n", a.tokenFile.c_str(),
+                         fd < 0 ? std::strerror(err) : "write failed");
             srv.stop();
             return 1;
         }
@@ -107,7 +116,15 @@ int runView(const ViewArgs& a) {
                     "and learns the URL can view this data; the connection is not encrypted\n",
                     a.bind.c_str(), unsigned(srv.port()));
     std::printf("vmdsm view: listening on port %u\n", unsigned(srv.port()));
-    std::printf("vmdsm view: open %s\n", srv.url().c_str());
+    const bool wildcard = a.bind == "0.0.0.0" || a.bind == "::";
+    // A wildcard address is not one a browser can open: offer loopback here, the host name elsewhere.
+    std::printf("vmdsm view: open %s\n",
+                wildcard ? srv.url(a.bind == "::" ? "::1" : "127.0.0.1").c_str() : srv.url().c_str());
+    if (wildcard) {
+        char host[256] = {0};
+        if (::gethostname(host, sizeof host - 1) == 0 && host[0])
+            std::printf("vmdsm view: from other machines: %s\n", srv.url(host).c_str());
+    }
     std::printf("vmdsm view: Ctrl-C stops\n");
     std::fflush(stdout);
 

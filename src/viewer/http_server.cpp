@@ -134,7 +134,8 @@ public:
         if (closed_) return;
         closed_ = true;
         if (loop_) loop_->stop();
-        queue_.clear();
+        // A write in flight still refers to the front message's bytes until its handler runs.
+        while (queue_.size() > (writing_ ? 1u : 0u)) queue_.pop_back();
         beast::error_code ec;
         beast::get_lowest_layer(ws_).socket().shutdown(tcp::socket::shutdown_both, ec);
         beast::get_lowest_layer(ws_).socket().close(ec);
@@ -233,6 +234,7 @@ private:
         writing_ = false;
         if (ec || closed_) {
             shutdown();
+            queue_.clear();
             return;
         }
         const bool frame = queue_.front().frame;
@@ -500,8 +502,10 @@ const std::string& ViewerServer::bindAddress() const { return impl_->bindAddress
 const AccessToken& ViewerServer::token() const { return impl_->token; }
 int ViewerServer::viewerCount() const { return impl_->viewers.load(); }
 
-std::string ViewerServer::url() const {
-    std::string host = impl_->bindAddress;
+std::string ViewerServer::url() const { return url(impl_->bindAddress); }
+
+std::string ViewerServer::url(const std::string& hostName) const {
+    std::string host = hostName;
     if (host.find(':') != std::string::npos) host = "[" + host + "]";
     return "http://" + host + ":" + std::to_string(impl_->port) + "/?token=" + impl_->token.str();
 }

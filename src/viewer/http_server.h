@@ -56,6 +56,8 @@ public:
     const AccessToken& token() const;
     // http://<bind>:<port>/?token=<token> (IPv6 addresses in brackets).
     std::string url() const;
+    // The same with another host name or address (for a wildcard bind: 127.0.0.1, the host name).
+    std::string url(const std::string& host) const;
     // Open WebSocket connections (each with its RenderLoop thread).
     int viewerCount() const;
 

@@ -163,12 +163,16 @@
     iso.min = d.valueMin;
     iso.max = d.valueMax;
     iso.step = (d.valueMax - d.valueMin) / 1000 || 'any';
+    // Only data sets with several timesteps get the timestep slider.
+    $('timeSection').classList.toggle('hidden', !(d.timesteps > 1));
+    $('timestep').max = Math.max(0, d.timesteps - 1);
     const ext = d.dims.map((n, i) => Math.max(1, n - 1) * d.spacing[i]);
     S.radius = 0.5 * len(ext);
     S.home = JSON.parse(JSON.stringify(m.view));
     if (!S.view) S.view = JSON.parse(JSON.stringify(m.view));
     // A view kept across a reconnect must still fit this server's limits.
     S.view.isovalue = Math.min(d.valueMax, Math.max(d.valueMin, S.view.isovalue));
+    S.view.timestep = Math.min(Math.max(0, d.timesteps - 1), S.view.timestep);
     syncControls();
     drawHistogram();
     resize();
@@ -345,6 +349,8 @@
   function syncControls() {
     const v = S.view;
     $('iso').value = v.isovalue;
+    $('timestep').value = v.timestep;
+    $('tsValue').textContent = String(v.timestep);
     $('isoValue').textContent = fmtIso(v.isovalue);
     for (const b of $('mode').children) b.classList.toggle('on', b.dataset.v === v.mode);
     for (const b of $('diag').children) b.classList.toggle('on', b.dataset.v === v.diagnostic);
@@ -363,6 +369,13 @@
     requestSend(true);
   });
   $('iso').addEventListener('change', () => requestSend(false));
+  $('timestep').addEventListener('input', () => {
+    if (!S.view) return;
+    S.view.timestep = Number($('timestep').value);
+    $('tsValue').textContent = String(S.view.timestep);
+    requestSend(true);
+  });
+  $('timestep').addEventListener('change', () => requestSend(false));
   const segment = (id, apply) => {
     $(id).addEventListener('click', (e) => {
       const b = e.target.closest('button');

@@ -194,11 +194,12 @@ void RmField::accumulateOctave(const Octave& o, const double* xs, size_t nx, con
     }
     const size_t f0 = size_t(hi[0] - lo[0] + 2), f1 = size_t(hi[1] - lo[1] + 2),
                  f2 = size_t(hi[2] - lo[2] + 2);
-    const size_t nG = f0 * f1 * f2, n1 = f0 * f1 * nz, n2 = f0 * ny * nz;
-    tmp.resize(3 * nG + 3 * n1 + 2 * n2);
-    Gradient* G = reinterpret_cast<Gradient*>(tmp.data());
-    static_assert(sizeof(Gradient) == 3 * sizeof(float));
-    float* X1 = tmp.data() + 3 * nG;
+    const size_t n1 = f0 * f1 * nz, n2 = f0 * ny * nz;
+    static thread_local std::vector<Gradient> grads;
+    grads.resize(f0 * f1 * f2);
+    Gradient* G = grads.data();
+    tmp.resize(3 * n1 + 2 * n2);
+    float* X1 = tmp.data();
     float* Y1 = X1 + n1;
     float* Z1 = Y1 + n1;
     float* X2 = Z1 + n1;
