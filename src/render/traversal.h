@@ -208,6 +208,17 @@ private:
     double dtT_ = 1;
     bool chainValid_ = false;
     double prevT_ = 0, prevF_ = 0;
+    // The cells of the current chain, most recent last (a ring): a crossing refined between two
+    // samples may lie in a cell before the current one, and its normal is that cell's gradient.
+    struct RecentCell {
+        int64_t cell[3];
+        double t0;
+        double p0[3];
+        volume::CellCorners cc;
+    };
+    static constexpr int kRecentCells = 16;
+    RecentCell recent_[kRecentCells];
+    int recentCount_ = 0, recentHead_ = 0;
     // MIP.
     double best_ = -kInf, bestT_ = 0;
     Vec3 bestVoxel_{0.0};
@@ -694,6 +705,40 @@ bool Traverser<A>::processSampled(const CellStep& st, const volume::CellCorners&
         const double s = t - st.t0;
         for (int a = 0; a < 3; ++a) out[a] = std::clamp(st.p0[a] + d_[a] * s, 0.0, 1.0);
     };
+    if (!chainValid_) recentCount_ = 0;  // a new chain: earlier cells are not on it
+    {
+        RecentCell& r = recent_[recentHead_];
+        for (int a = 0; a < 3; ++a) {
+            r.cell[a] = st.cell[a];
+            r.p0[a] = st.p0[a];
+        }
+        r.t0 = st.t0;
+        r.cc = cc;
+        recentHead_ = (recentHead_ + 1) % kRecentCells;
+        recentCount_ = std::min(recentCount_ + 1, kRecentCells);
+    }
+    // The crossing at local t: the point ray.at(t) in the chain's cell that holds it (the most
+    // recent one entered at or before t), its gradient from that cell's corners. A point further
+    // back than the ring reaches (dt of several voxels) reads its cell again.
+    auto crossingAt = [&](double t, int surface, bool entering) {
+        // t is never before the chain's first cell (the first sample is its entry) but for
+        // rounding: while the ring holds the whole chain, its oldest cell takes that case.
+        for (int i = 1; i <= recentCount_; ++i) {
+            const RecentCell& r = recent_[(recentHead_ - i + kRecentCells) % kRecentCells];
+            if (r.t0 > t && !(i == recentCount_ && recentCount_ < kRecentCells)) continue;
+            double local[3];
+            const double s = std::max(t - r.t0, 0.0);
+            for (int a = 0; a < 3; ++a) local[a] = std::clamp(r.p0[a] + d_[a] * s, 0.0, 1.0);
+            return makeCrossing(r.cell, r.cc, local, t, surface, entering);
+        }
+        double p[3], local[3];
+        int64_t idx[3];
+        for (int a = 0; a < 3; ++a) p[a] = std::clamp(o_[a] + d_[a] * t, 0.0, double(nCells_[a]));
+        cellAt(p, idx, local);
+        volume::CellCorners back;
+        load(idx, back);
+        return makeCrossing(idx, back, local, t, surface, entering);
+    };
     // A sample (t, f): report every surface whose side changed since the previous sample, in t
     // order of their linearly refined crossings.
     auto sample = [&](double t, double f, bool atEntry) -> bool {
@@ -714,9 +759,7 @@ bool Traverser<A>::processSampled(const CellStep& st, const volume::CellCorners&
                 }
             }
             if (best < 0) break;
-            double local[3];
-            localAt(std::clamp(bestT, st.t0, st.t1), local);
-            if (!on(makeCrossing(st.cell, cc, local, bestT, best, !inside_[best]))) return true;
+            if (!on(crossingAt(bestT, best, !inside_[best]))) return true;
             inside_[best] = !inside_[best];
         }
         prevT_ = t;

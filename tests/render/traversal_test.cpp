@@ -218,6 +218,99 @@ TEST(Traversal, SphereDistanceFieldHitsWithinTheInterpolationError) {
     }
 }
 
+// -∇f/|∇f| of the trilinear interpolant of vol at global voxel point p, in world units, in long
+// double from the textbook weights; on (or within `tie` of) a cell face it returns the normal of
+// the cell on either side, since the gradient is discontinuous there.
+std::vector<Vec3> interpolantNormals(const MemVolume& vol, const Vec3& p, double tie) {
+    const Dims3 dims = vol.layout.dims();
+    std::vector<int64_t> cand[3];
+    for (int a = 0; a < 3; ++a) {
+        const int64_t hiCell = int64_t(dims[a]) - 2;
+        const int64_t i = std::clamp<int64_t>(int64_t(std::floor(p[a])), 0, hiCell);
+        cand[a].push_back(i);
+        const double fr = p[a] - double(i);
+        if (fr < tie && i > 0) cand[a].push_back(i - 1);
+        if (fr > 1 - tie && i < hiCell) cand[a].push_back(i + 1);
+    }
+    std::vector<Vec3> out;
+    for (int64_t x : cand[0])
+        for (int64_t y : cand[1])
+            for (int64_t z : cand[2]) {
+                const int64_t cell[3] = {x, y, z};
+                LD c[8], q[3], g[3] = {0, 0, 0};
+                for (int i = 0; i < 8; ++i)
+                    c[i] = vol.data[vol.layout.index(uint64_t(x + (i >> 2 & 1)),
+                                                     uint64_t(y + (i >> 1 & 1)), uint64_t(z + (i & 1)))];
+                for (int a = 0; a < 3; ++a) q[a] = std::clamp<LD>(LD(p[a]) - LD(cell[a]), 0, 1);
+                for (int i = 0; i < 8; ++i) {
+                    const int bit[3] = {i >> 2 & 1, i >> 1 & 1, i & 1};
+                    for (int a = 0; a < 3; ++a) {
+                        LD w = bit[a] ? 1 : -1;  // ∂/∂q[a] of the corner's weight
+                        for (int b = 0; b < 3; ++b)
+                            if (b != a) w *= bit[b] ? q[b] : 1 - q[b];
+                        g[a] += c[i] * w;
+                    }
+                }
+                Vec3 gw;
+                for (int a = 0; a < 3; ++a) gw[a] = double(g[a] / LD(vol.spacing[size_t(a)]));
+                out.push_back(-normalize(gw));
+            }
+    return out;
+}
+
+double angleBetween(const Vec3& a, const Vec3& b) {
+    const Vec3 cr(a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x);
+    return std::atan2(std::sqrt(dot(cr, cr)), dot(a, b));
+}
+
+TEST(Traversal, SampledNormalIsTheInterpolantGradientAtTheRefinedHitPoint) {
+    // The sampled method refines a crossing linearly between two samples that may lie in
+    // different cells; the reported point must be ray.at(t) and the normal the analytic gradient
+    // there (in the cell that holds it), for every dt, lazy or batched, with anisotropic spacing.
+    const double R = 11.0;
+    auto vol = MemVolume::make({33, 33, 33}, [](uint64_t x, uint64_t y, uint64_t z) {
+        const double dx = double(x) - 16, dy = double(y) - 16, dz = double(z) - 16;
+        return float(std::sqrt(dx * dx + dy * dy + dz * dz));
+    }, MacrocellParams{4, 2});
+    std::uniform_real_distribution<double> u(-1, 1);
+    for (const std::array<double, 3>& sp : {std::array<double, 3>{1, 1, 1},
+                                            std::array<double, 3>{1, 1.5, 0.75}}) {
+        vol->spacing = sp;
+        const Vec3 c(16 * sp[0], 16 * sp[1], 16 * sp[2]);
+        for (double dt : {1.0, 0.5, 0.25, 3.0, 9.0}) {
+            Tracer<PointerAccess<float>> lazy(vol->view(), {R}, vol->access(), Method::sampled(dt));
+            Tracer<testing::BatchedAccess<PointerAccess<float>>> batched(
+                vol->view(), {R}, testing::BatchedAccess(vol->access()), Method::sampled(dt));
+            std::mt19937_64 rng(31);
+            int hits = 0;
+            double worst = 0, worstPos = 0;
+            for (int k = 0; k < 600; ++k) {
+                const Vec3 eye = c + normalize(Vec3(u(rng), u(rng), u(rng))) * 60.0;
+                const Vec3 aim = c + Vec3(u(rng), u(rng), u(rng)) * 9.0;
+                const Ray r{eye, normalize(aim - eye)};
+                auto h = lazy.first(r);
+                auto hb = batched.first(r);
+                ASSERT_EQ(h.has_value(), hb.has_value());
+                if (!h) continue;
+                ASSERT_EQ(h->t, hb->t);
+                ASSERT_EQ(h->normal, hb->normal);
+                ++hits;
+                const Vec3 w = r.at(h->t);
+                const Vec3 p(w.x / sp[0], w.y / sp[1], w.z / sp[2]);
+                const Vec3 off = h->voxel - p;
+                worstPos = std::max(worstPos, std::sqrt(dot(off, off)));
+                double best = kInf;
+                for (const Vec3& n : interpolantNormals(*vol, p, 1e-9))
+                    best = std::min(best, angleBetween(h->normal, n));
+                worst = std::max(worst, best);
+            }
+            EXPECT_GT(hits, 300) << "dt " << dt;
+            EXPECT_LT(worstPos, 1e-9) << "dt " << dt << " spacing " << sp[1];
+            EXPECT_LT(worst, 1e-9) << "dt " << dt << " spacing " << sp[1] << " (radians)";
+        }
+    }
+}
+
 TEST(Traversal, MacrocellsAndFlatWalkAndBatchingGiveBitwiseTheSameCrossings) {
     std::mt19937_64 rng(14);
     std::uniform_real_distribution<float> nz(0, 1);
