@@ -69,6 +69,17 @@ std::string commandLine() {
     return out;
 }
 
+// Resident bytes of this process now (/proc/self/statm), 0 if unknown: the code and the shared
+// libraries already touched, which the memory bound has to include.
+uint64_t residentBytes() {
+    std::FILE* f = std::fopen("/proc/self/statm", "r");
+    if (!f) return 0;
+    unsigned long long size = 0, resident = 0;
+    const int n = std::fscanf(f, "%llu %llu", &size, &resident);
+    std::fclose(f);
+    return n == 2 ? resident * uint64_t(::sysconf(_SC_PAGESIZE)) : 0;
+}
+
 std::string human(double b) {
     const char* units[] = {"B", "KiB", "MiB", "GiB", "TiB"};
     int u = 0;
@@ -168,6 +179,8 @@ int runBrick(const BrickArgs& a, bool nanToGiven) {
     }
     if (!a.spacing.empty()) opt.spacing = std::array<double, 3>{a.spacing[0], a.spacing[1], a.spacing[2]};
     opt.memoryBytes = *memory;
+    // The program as loaded, plus slack for pages of code and libraries touched later.
+    opt.programBytes = residentBytes() + (uint64_t(16) << 20);
     opt.threads = a.threads;
     if (nanToGiven) opt.nanTo = float(a.nanTo);
     opt.provenance["command"] = commandLine();
@@ -226,11 +239,29 @@ void addBrickCommand(CLI::App& app, int& exitCode) {
         ->expected(3);
     cmd->add_option("--spacing", a->spacing, "Voxel spacing SX SY SZ (overrides the header)")
         ->expected(3);
-    cmd->add_option("--memory", a->memory, "Memory bound for the whole process (default 1G)");
+    cmd->add_option("--memory", a->memory,
+                    "Memory bound for the whole process, e.g. 512M, 2G (default 1G)");
     cmd->add_option("--threads", a->threads, "Bricking threads (default: one per core)");
     auto* nan = cmd->add_option("--nan-to", a->nanTo,
                                 "Store NaN/Inf float voxels as this value (default: refuse them)");
-    cmd->add_flag("--quiet", a->quiet, "Print nothing but errors");
+    cmd->add_flag("--quiet", a->quiet, "Print nothing but errors (no summary, no progress bar)");
+    cmd->footer(
+        "Formats (docs/formats.md): raw (.raw .bin .dat; needs --dims and --type), NRRD (.nrrd "
+        ".nhdr; raw, gzip, ascii encodings), MetaImage (.mhd .mha), NIfTI-1 (.nii .nii.gz "
+        ".hdr/.img), VTK legacy structured points (.vtk), MRC/CCP4 (.mrc .map .ccp4); any of them "
+        "gzipped (.gz). The format comes from the name, else from the first bytes.\n"
+        "Memory: --memory bounds the whole process (default 1G, suffixes K M G T), whatever the "
+        "input size; the bricker says before it writes anything if the bound is too small.\n"
+        "Output: written as OUTPUT.tmp-PID-N and renamed when complete, so a failed or "
+        "interrupted run leaves nothing that reads as valid. A progress bar is drawn on stderr "
+        "only when it is a terminal. Errors name the file and the reason; exit status 1.\n"
+        "Examples:\n"
+        "  vmdsm brick bonsai.nii.gz -o bonsai.vmdsm\n"
+        "  vmdsm brick chest.raw.gz --dims 256 256 133 --type uint8 -o chest.vmdsm\n"
+        "  vmdsm brick head.raw --dims 64 64 93 --type int16 --endian big --spacing 3.2 3.2 1.5 "
+        "-o head.vmdsm\n"
+        "  vmdsm brick density.mrc --nan-to 0 --memory 256M --threads 4 -o density.vmdsm\n"
+        "See docs/bricking.md for how it works and what it costs.");
     cmd->callback([a, nan, &exitCode] { exitCode = runBrick(*a, nan->count() > 0); });
 }
 

@@ -260,7 +260,9 @@ void addGenCommand(CLI::App& app, int& exitCode) {
     cmd->add_option("KIND", a->kind, "rm | sphere | torus | marschner-lobb (ml)")
         ->capture_default_str();
     cmd->add_option("-o,--output", a->output, "Output dataset (.vmdsm)");
-    auto* dims = cmd->add_option("--dims", a->dims, "Dimensions X Y Z (x varies slowest)")
+    auto* dims = cmd->add_option("--dims", a->dims,
+                                 "Dimensions X Y Z (rm: the interface is normal to x, the "
+                                 "paper's 1920 axis)")
                      ->expected(3);
     cmd->add_option("--size", a->size, "Cube of N^3 voxels (default 256)")->excludes(dims);
     cmd->add_option("--type", a->type,
@@ -290,6 +292,21 @@ void addGenCommand(CLI::App& app, int& exitCode) {
     cmd->add_option("--isovalue", a->isovalue, "Isovalue for --stats (default: the kind's own)");
     cmd->add_flag("--json", a->json, "Print --stats as JSON (implies --stats)");
     cmd->add_flag("--quiet", a->quiet, "Print nothing but errors (and --stats)");
+    cmd->footer(
+        "Kinds (docs/generators.md): rm, the stand-in for the paper's Richtmyer-Meshkov data "
+        "(1920 x 2048 x 2048 uint8 at full size): a near-planar interface at --timestep 0, a "
+        "turbulent multi-scale mixing layer at 270, deterministic for a --seed; sphere and torus, "
+        "truncated signed distances; marschner-lobb (ml), f_M = 6, alpha = 0.25 on [-1,1]^3. "
+        "Bricks are computed independently, so the bytes do not depend on --threads.\n"
+        "Output: written under a temporary name and renamed when complete; a progress bar on "
+        "stderr only when it is a terminal. Errors name the flag or file and the reason; exit "
+        "status 1.\n"
+        "Examples:\n"
+        "  vmdsm gen rm --size 256 --timestep 270 -o rm.vmdsm\n"
+        "  vmdsm gen rm --dims 1920 2048 2048 --timestep 0 -o /big/rm-t0.vmdsm\n"
+        "  vmdsm gen sphere --size 128 --type float32 --radius 40 -o sphere.vmdsm\n"
+        "  vmdsm gen ml --size 41 -o ml.vmdsm\n"
+        "  vmdsm gen rm --size 256 --timestep 90 --stats     (complexity measures, in memory)");
     cmd->callback([a, &exitCode] {
         if (a->json) a->stats = true;
         exitCode = runGen(*a);

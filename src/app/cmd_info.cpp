@@ -84,6 +84,15 @@ void addInfoCommand(CLI::App& app, int& exitCode) {
     cmd->add_flag("--json", *json, "Print the raw JSON header");
     auto* isoOpt = cmd->add_option("--isovalue", *iso,
                                    "Also report the share of macrocells that span this isovalue");
+    cmd->footer(
+        "Prints the dims, voxel type, spacing and value range, the level-3 bricks (count, size, "
+        "padding), each macrocell level with its share of constant macrocells (and, with "
+        "--isovalue, of those an isosurface passes through), and the provenance. The file format "
+        "is described in docs/formats.md. A file that is truncated, unfinished (a left-over "
+        "*.tmp-* from an interrupted run) or foreign is refused with the reason; exit status 1.\n"
+        "Examples:\n"
+        "  vmdsm info rm.vmdsm --isovalue 127.5\n"
+        "  vmdsm info --json rm.vmdsm      (the JSON header)");
     cmd->callback([=, &exitCode] { exitCode = runInfo(*path, *json, *iso, isoOpt->count() > 0); });
 }
 

@@ -738,14 +738,15 @@ Status Bricker::brickRun(const Slab& s, uint64_t bx0, uint64_t bx1, uint64_t by,
 }  // namespace
 
 Result<MemoryPlan> planMemory(const ImportSource& src, const BrickLayout& layout, unsigned threads,
-                              const MacrocellParams& macrocell, uint64_t budget) {
+                              const MacrocellParams& macrocell, uint64_t budget,
+                              uint64_t programBytes) {
     MemoryPlan p;
     p.planes = std::min(layout.brickEdge(), src.dims[2]);
     p.slabBytes = p.planes * src.dims[0] * src.dims[1] * sampleSize(src.sampleType);
     // Macrocells: level 0 twice (accumulated z slowest, then transposed into the stored order
     // once the slabs are freed) and the levels above once; the grid is written level by level.
-    p.fixedBytes = kProgramAllowance + kStreamAllowance + tableBytes(layout) +
-                   2 * macrocellBytes(src.dims, macrocell) +
+    p.fixedBytes = std::max(programBytes, kProgramAllowance) + kStreamAllowance +
+                   tableBytes(layout) + 2 * macrocellBytes(src.dims, macrocell) +
                    uint64_t(std::max(1u, threads)) * scratchBytes(layout, macrocell) + kHeaderReserve;
     if (p.fixedBytes + 2 * p.slabBytes <= budget) {
         p.slabBuffers = 2;
@@ -776,7 +777,8 @@ Result<BrickReport> brickVolume(const ImportSource& src, const std::string& outP
         return fail("the value for NaN/Inf voxels must be finite, not ", double(*opt.nanTo));
     const unsigned threads =
         opt.threads ? opt.threads : std::max(1u, std::thread::hardware_concurrency());
-    auto plan = planMemory(src, *layout, threads, opt.macrocell, opt.memoryBytes);
+    auto plan =
+        planMemory(src, *layout, threads, opt.macrocell, opt.memoryBytes, opt.programBytes);
     if (!plan) return plan.error();
 
     // Open the input before creating the output: a missing or unreadable input leaves nothing.
@@ -800,6 +802,7 @@ Result<BrickReport> brickVolume(const ImportSource& src, const std::string& outP
     prov["bricker"] = {{"threads", threads},
                        {"memory_bound", opt.memoryBytes},
                        {"memory_planned", plan->totalBytes()},
+                       {"program_bytes", std::max(opt.programBytes, kProgramAllowance)},
                        {"slab_buffers", plan->slabBuffers},
                        {"slab_bytes", plan->slabBytes}};
     if (opt.nanTo) prov["non_finite_mapped_to"] = double(*opt.nanTo);

@@ -12,7 +12,7 @@
 // fewer; the mapped pages are counted like a buffer). The workers also accumulate the finest
 // macrocell level from the slabs, so the output is never read back or mapped. Everything the
 // process allocates (slabs, per-thread brick buffers, macrocells, address tables, decompressor
-// state, plus a fixed allowance for the program itself)
+// state, plus an allowance for the program itself, BrickerOptions::programBytes)
 // is planned up front against BrickerOptions::memoryBytes, whatever the input size; if even one
 // slab does not fit, brickVolume fails before touching the output and says how much is needed.
 //
@@ -48,10 +48,19 @@ struct BrickProgress {
     uint64_t done = 0, total = 0;  // input voxel bytes bricked so far / in all
 };
 
+// The allowance for the program itself (code, libraries, stacks, allocator slack) counted in
+// every plan, so that the bound holds for the whole process's resident memory. A program that is
+// already larger (`vmdsm` maps a few hundred shared libraries) passes its own figure in
+// BrickerOptions::programBytes.
+inline constexpr uint64_t kProgramAllowance = uint64_t(24) << 20;
+
 struct BrickerOptions {
     BrickShape shape{};
     MacrocellParams macrocell{};
     uint64_t memoryBytes = uint64_t(1) << 30;
+    // Resident memory of the program outside the bricker's own allocations, counted against
+    // memoryBytes (at least kProgramAllowance is counted whatever is given here).
+    uint64_t programBytes = kProgramAllowance;
     unsigned threads = 0;  // worker threads; 0: one per hardware thread
     std::optional<float> nanTo;
     std::optional<std::array<double, 3>> spacing;  // overrides the importer's
@@ -71,13 +80,10 @@ struct MemoryPlan {
     uint64_t totalBytes() const { return slabBytes * slabBuffers + fixedBytes; }
 };
 
-// The allowance for the program itself (code, libraries, stacks, allocator slack) counted in
-// every plan, so that the bound holds for the whole process's resident memory.
-inline constexpr uint64_t kProgramAllowance = uint64_t(24) << 20;
-
 // Fails (naming the input) when one slab and the fixed part exceed `budget`.
 Result<MemoryPlan> planMemory(const ImportSource& src, const BrickLayout& layout, unsigned threads,
-                              const MacrocellParams& macrocell, uint64_t budget);
+                              const MacrocellParams& macrocell, uint64_t budget,
+                              uint64_t programBytes = kProgramAllowance);
 
 struct BrickReport {
     VolumeHeader header;

@@ -66,9 +66,14 @@ Result<std::unique_ptr<DatasetWriter>> DatasetWriter::create(const std::string& 
     if (fs::is_directory(target, ec)) return fail(path, ": output path is a directory");
     std::string tmp = path + ".tmp-" + std::to_string(::getpid()) + "-" +
                       std::to_string(gCounter.fetch_add(1));
-    int fd = ::open(tmp.c_str(), O_RDWR | O_CREAT | O_EXCL | O_CLOEXEC, 0644);
-    if (fd < 0) return fail(path, ": cannot create output file '", tmp, "': ", std::strerror(errno));
+    // Registered before it exists, so that a signal arriving just after the open still removes it.
     registerTemp(tmp);
+    int fd = ::open(tmp.c_str(), O_RDWR | O_CREAT | O_EXCL | O_CLOEXEC, 0644);
+    if (fd < 0) {
+        const int e = errno;
+        unregisterTemp(tmp);
+        return fail(path, ": cannot create output file '", tmp, "': ", std::strerror(e));
+    }
     std::unique_ptr<DatasetWriter> w(new DatasetWriter(path, tmp, fd, layout, std::move(info)));
 
     // Reserve the whole file now so that a full disk fails here, not hours later.

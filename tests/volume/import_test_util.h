@@ -16,6 +16,7 @@
 #include <bit>
 #include <cmath>
 #include <cstdint>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -450,14 +451,20 @@ inline void expectFailure(const std::string& path, InputFormat f,
 
 // ---- Real datasets --------------------------------------------------------------------------
 
-inline std::string datasetPath(const std::string& rel) {
-    return std::string(VMDSM_DATASETS_DIR) + "/" + rel;
+// The folder of real datasets: $VMDSM_DATASETS_DIR if set, else the build's VMDSM_DATASETS_DIR
+// (../shared/datasets beside the source tree, cmake/Warnings.cmake).
+inline std::string datasetsDir() {
+    const char* env = std::getenv("VMDSM_DATASETS_DIR");
+    return env && *env ? std::string(env) : std::string(VMDSM_DATASETS_DIR);
 }
 
-#define VMDSM_REQUIRE_DATASET(path)                                                      \
-    do {                                                                                 \
-        if (!std::filesystem::exists(path))                                              \
-            GTEST_SKIP() << "dataset " << (path) << " is absent (../shared/datasets)";   \
+inline std::string datasetPath(const std::string& rel) { return datasetsDir() + "/" + rel; }
+
+#define VMDSM_REQUIRE_DATASET(path)                                                           \
+    do {                                                                                      \
+        if (!std::filesystem::exists(path))                                                   \
+            GTEST_SKIP() << "dataset " << (path) << " is absent (set VMDSM_DATASETS_DIR to "  \
+                         << "the folder of the shared datasets to run this test)";            \
     } while (0)
 
 // SHA-256 (FIPS 180-4), for comparing decoded voxels with the datasets' READMEs.

@@ -1,6 +1,8 @@
 #include "volume/importers/import_source.h"
 
+#include <fcntl.h>
 #include <sys/stat.h>
+#include <unistd.h>
 
 #include <cerrno>
 #include <cmath>
@@ -131,6 +133,21 @@ Result<uint64_t> checkedVolumeBytes(const Dims3& d, uint64_t sampleBytes) {
     return bytes;
 }
 
+namespace {
+
+// True if the two bytes at `offset` of `path` are the gzip magic (1f 8b): data the header calls
+// uncompressed that is in fact gzip, the usual cause of a size mismatch.
+bool gzipAt(const std::string& path, uint64_t offset) {
+    const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+    if (fd < 0) return false;
+    unsigned char m[2] = {0, 0};
+    const bool gz = ::pread(fd, m, 2, off_t(offset)) == 2 && m[0] == 0x1f && m[1] == 0x8b;
+    ::close(fd);
+    return gz;
+}
+
+}  // namespace
+
 Status validateSource(const ImportSource& s) {
     const std::string& who = s.headerPath.empty() ? s.dataPath : s.headerPath;
     static const char* kAxis[3] = {"x", "y", "z"};
@@ -159,14 +176,22 @@ Status validateSource(const ImportSource& s) {
         const uint64_t have = size - s.fileOffset;
         const std::string what = fail(s.dims[0], " x ", s.dims[1], " x ", s.dims[2], " ",
                                       sampleTypeName(s.sampleType)).message;
+        const bool wrongSize = have < need || (have > need && !s.trailingAllowed);
+        const std::string hint =
+            wrongSize && gzipAt(s.dataPath, s.fileOffset)
+                ? " (the data starts like gzip, but " +
+                      std::string(s.format == "raw" ? "the name does not end in .gz"
+                                                    : "the header says it is not compressed") +
+                      ")"
+                : std::string();
         if (have < need)
             return fail(s.dataPath, ": truncated: ", what, " needs ", need, " bytes from offset ",
                         s.fileOffset, " but the file has only ", have, " bytes there (",
-                        size, " in all)");
+                        size, " in all)", hint);
         if (have > need && !s.trailingAllowed)
             return fail(s.dataPath, ": size mismatch: ", what, " needs ", need,
                         " bytes from offset ", s.fileOffset, " but the file has ", have,
-                        " bytes there (", size, " in all); wrong dims, type or offset?");
+                        " bytes there (", size, " in all); wrong dims, type or offset?", hint);
     }
     return {};
 }

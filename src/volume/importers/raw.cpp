@@ -19,12 +19,7 @@ Result<ImportSource> importRaw(const std::string& path, const RawParams& p) {
         s.streamSkip = p.skip;
     else
         s.fileOffset = p.skip;
-    Status st = validateSource(s);
-    if (!st.ok()) {
-        if (s.compression == Compression::kNone && looksGzip(path))
-            return fail(st.message(), " (the file starts like gzip data; name it .gz)");
-        return st.error();
-    }
+    VMDSM_TRY(validateSource(s));  // which points out gzip data in a file not named .gz
     return s;
 }
 
