@@ -91,6 +91,16 @@ void SupervisorCore::markLost(int worker, const std::string& reason, TileSchedul
 Status SupervisorCore::renderFrame(FrameParams params, int numTiles,
                                    const std::function<render::Tile(int)>& tile,
                                    render::Framebuffer& out, FrameRecord& record) {
+    auto r = renderFrameCancellable(std::move(params), numTiles, tile, out, record, nullptr);
+    if (!r) return r.error();
+    return {};
+}
+
+Result<SupervisorCore::FrameEnd> SupervisorCore::renderFrameCancellable(
+    FrameParams params, int numTiles, const std::function<render::Tile(int)>& tile,
+    render::Framebuffer& out, FrameRecord& record, const std::atomic<bool>* cancel) {
+    auto cancelled = [cancel] { return cancel && cancel->load(std::memory_order_relaxed); };
+    const auto slice = cancel ? std::chrono::milliseconds(5) : std::chrono::milliseconds(200);
     // Lost events that arrived between frames.
     {
         std::unique_lock lk(mu_);
@@ -106,6 +116,7 @@ Status SupervisorCore::renderFrame(FrameParams params, int numTiles,
         }
     }
     if (live_.empty()) return fail("supervisor: no live worker left");
+    if (cancelled()) return FrameEnd::kCancelled;  // nothing sent yet
     const auto t0 = std::chrono::steady_clock::now();
     params.schedule = uint8_t(setup_.schedule);
     params.tilesPerTask = setup_.tilesPerTask;
@@ -126,14 +137,16 @@ Status SupervisorCore::renderFrame(FrameParams params, int numTiles,
     const size_t bpp = bytesPerPixel(setup_.pixels);
 
     while (!sched.frameDone()) {
+        if (cancelled()) return FrameEnd::kCancelled;
         if (sched.workers().empty())
             return fail("supervisor: frame ", params.sessionFrame, ": every worker is lost (",
                         lostReasons_.empty() ? std::string("?") : lostReasons_.back(), ")");
         Event e;
         {
             std::unique_lock lk(mu_);
-            if (!cv_.wait_for(lk, std::chrono::milliseconds(200), [&] { return !events_.empty(); })) {
+            if (!cv_.wait_for(lk, slice, [&] { return !events_.empty(); })) {
                 lk.unlock();
+                if (cancelled()) return FrameEnd::kCancelled;
                 if (std::chrono::steady_clock::now() - lastProgress > setup_.stallTimeout) {
                     std::string holders;
                     for (uint32_t t = 0; t < sched.numTasks(); ++t)
@@ -202,7 +215,7 @@ Status SupervisorCore::renderFrame(FrameParams params, int numTiles,
         record.perWorker.push_back(difference(now, last_[size_t(w)]));
         last_[size_t(w)] = now;
     }
-    return {};
+    return FrameEnd::kComplete;
 }
 
 }  // namespace vmdsm::cluster

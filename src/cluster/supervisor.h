@@ -9,10 +9,14 @@
 // completes whole); a frame that makes no progress for `stallTimeout` fails with the workers that
 // still hold tasks named; with no live worker left the frame fails at once.
 //
+// Cancellation (the viewer): renderFrameCancellable() stops handing out tasks once its cancel
+// flag is set and returns kCancelled; late results of that frame are dropped by frame number.
+//
 // Threads: renderFrame() from one thread (the owner); postResult/postLost from any thread.
 // The Send function is called on the owner's thread only.
 #pragma once
 
+#include <atomic>
 #include <chrono>
 #include <condition_variable>
 #include <deque>
@@ -53,6 +57,19 @@ public:
     Status renderFrame(FrameParams params, int numTiles,
                        const std::function<render::Tile(int)>& tile, render::Framebuffer& out,
                        FrameRecord& record);
+
+    // The same, cancellable (the viewer): `cancel` (may be null) is read at least every 5 ms;
+    // once it is true no further task is handed out and kCancelled is returned at once, `out`
+    // partly filled and `record` untouched. The workers finish the tasks they already hold (at
+    // most `backlog` per worker under the dynamic schedule; every task of theirs under the
+    // static one) and their results are dropped by frame number, here and at the start of the
+    // next frame. The per-worker counters of a cancelled frame are not consumed: the next
+    // complete frame's record covers everything since the last complete one.
+    enum class FrameEnd { kComplete, kCancelled };
+    Result<FrameEnd> renderFrameCancellable(FrameParams params, int numTiles,
+                                            const std::function<render::Tile(int)>& tile,
+                                            render::Framebuffer& out, FrameRecord& record,
+                                            const std::atomic<bool>* cancel);
 
     void postResult(int worker, std::span<const std::byte> body);
     void postLost(int worker, const std::string& reason);

@@ -457,7 +457,10 @@
       row.cells[1].textContent = fmtNum(nd.accesses);
       row.cells[2].textContent = nd.hitRate === null ? '—' : (nd.hitRate * 100).toFixed(1) + '%';
       row.cells[3].textContent = fmtNum(nd.faults);
-      row.cells[4].textContent = fmtBytes(nd.bytesIn);
+      // Bytes per second while the frame rendered (the frame's bytes in the tooltip).
+      const secs = m.renderMs > 0 ? m.renderMs / 1000 : 0;
+      row.cells[4].textContent = nd.bytesIn === null ? '—' : secs > 0 ? fmtBytes(Math.round(nd.bytesIn / secs)) + '/s' : fmtBytes(nd.bytesIn);
+      row.cells[4].title = nd.bytesIn === null ? '' : fmtBytes(nd.bytesIn) + ' this frame';
     });
   }
 

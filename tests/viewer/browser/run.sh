@@ -6,6 +6,8 @@
 # system's Chromium. Exits 77 (CTest: skipped) with the reason when Chromium, node or npm is
 # missing. Set VMDSM_VIEWER_SCREENSHOT=path.png to also save a screenshot of the page, and
 # VMDSM_VIEWER_DATASET=file.vmdsm to drive another dataset than the generated one.
+# VMDSM_VIEWER_ARGS="--nodes 3 --dsm page" runs the viewer over a cluster (VMDSM_VIEWER_NODE: a
+# node name the statistics table must show, e.g. "rank 1").
 set -euo pipefail
 skip() { echo "SKIP: $*"; exit 77; }
 chromium=${VMDSM_CHROMIUM:-/usr/bin/chromium}
@@ -32,5 +34,7 @@ if [[ -z $dataset ]]; then
 fi
 shot=()
 [[ -n ${VMDSM_VIEWER_SCREENSHOT:-} ]] && shot=(--screenshot "$VMDSM_VIEWER_SCREENSHOT")
+[[ -n ${VMDSM_VIEWER_ARGS:-} ]] && shot+=(--view-args "$VMDSM_VIEWER_ARGS")
+[[ -n ${VMDSM_VIEWER_NODE:-} ]] && shot+=(--expect-node "$VMDSM_VIEWER_NODE")
 exec node viewer.test.mjs --vmdsm "$vmdsm" --dataset "$dataset" --chromium "$chromium" \
   --sample "$here/../data/recorded_session.json" "${shot[@]}"

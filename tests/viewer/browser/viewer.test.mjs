@@ -2,7 +2,11 @@
 // headless Chromium (the system's, through playwright-core) and checks what a user would see.
 //
 //   node viewer.test.mjs --vmdsm PATH --dataset PATH [--chromium /usr/bin/chromium]
-//                        [--screenshot out.png]
+//                        [--screenshot out.png] [--view-args "--nodes 3 --dsm page"]
+//                        [--expect-node "rank 1"]
+//
+// --view-args are added to `vmdsm view`'s command line (the cluster run: --nodes 3 starts the
+// supervisor and two workers); --expect-node is a name the per-node table must show.
 //
 // Exit status 0 when every check passes, 1 otherwise (each failure is printed).
 import { spawn } from 'node:child_process';
@@ -32,7 +36,8 @@ const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
 
 // ------------------------------------------------------------------ start the server
 function startViewer() {
-  const child = spawn(vmdsmPath, ['view', dataset, '--port', '0', '--threads', '2', '--width', '1600', '--height', '1000'],
+  const extra = args['view-args'] ? args['view-args'].split(' ').filter((x) => x) : [];
+  const child = spawn(vmdsmPath, ['view', dataset, '--port', '0', '--threads', '2', '--width', '1600', '--height', '1000', ...extra],
     { stdio: ['ignore', 'pipe', 'pipe'] });
   let out = '';
   child.stderr.on('data', (d) => process.stderr.write('[vmdsm] ' + d));
@@ -166,7 +171,8 @@ try {
   check(Number(framesText1) > Number(framesText0), 'the frame counter in the panel advances', `${framesText0} → ${framesText1}`);
   check(/ms$/.test(await page.textContent('#sRender')), 'render time is shown', await page.textContent('#sRender'));
   const nodeRow = await page.textContent('#nodes tbody tr');
-  check(nodeRow && nodeRow.includes('local'), 'the per-node table lists the node', nodeRow || '');
+  const expectNode = args['expect-node'] || 'local';
+  check(nodeRow && nodeRow.includes(expectNode), `the per-node table lists the node (${expectNode})`, nodeRow || '');
   const plotInk = await page.evaluate(() => {
     const c = document.getElementById('plotFps');
     const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
