@@ -248,8 +248,9 @@ void addBrickCommand(CLI::App& app, int& exitCode) {
     cmd->footer(
         "Formats (docs/formats.md): raw (.raw .bin .dat; needs --dims and --type), NRRD (.nrrd "
         ".nhdr; raw, gzip, ascii encodings), MetaImage (.mhd .mha), NIfTI-1 (.nii .nii.gz "
-        ".hdr/.img), VTK legacy structured points (.vtk), MRC/CCP4 (.mrc .map .ccp4); any of them "
-        "gzipped (.gz). The format comes from the name, else from the first bytes.\n"
+        ".hdr/.img), VTK legacy structured points (.vtk), MRC/CCP4 (.mrc .map .ccp4); raw, NIfTI and "
+        "MRC files may be gzipped whole (.gz). The format comes from the name, else from the "
+        "first bytes.\n"
         "Memory: --memory bounds the whole process (default 1G, suffixes K M G T), whatever the "
         "input size; the bricker says before it writes anything if the bound is too small.\n"
         "Output: written as OUTPUT.tmp-PID-N and renamed when complete, so a failed or "

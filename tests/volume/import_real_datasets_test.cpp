@@ -198,6 +198,9 @@ TEST(RealDatasets, CopiesWithOneWrongHeaderFieldAreRefused) {
     expectFailure(dir.file("grid.vtk"), InputFormat::kAuto, {"grid.vtk", "STRUCTURED_GRID", "not supported"});
     writeFile(dir.file("bit.vtk"), replaced(vtk, "unsigned_char", "bit"));
     expectFailure(dir.file("bit.vtk"), InputFormat::kAuto, {"bit.vtk", "'bit'", "not supported"});
+    // The whole file gzipped: VTK (like NRRD and MetaImage) is read uncompressed, and says so.
+    writeFile(dir.file("iron.vtk.gz"), gzipBytes(vtk));
+    expectFailure(dir.file("iron.vtk.gz"), InputFormat::kAuto, {"iron.vtk.gz", "gunzip it first"});
     writeFile(dir.file("short.vtk"), replaced(vtk, "unsigned_char", "short"));
     expectFailure(dir.file("short.vtk"), InputFormat::kAuto, {"short.vtk", "truncated"});
 

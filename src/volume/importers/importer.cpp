@@ -95,11 +95,19 @@ Result<ImportSource> importVolume(const std::string& path, InputFormat f,
     if (raw)
         return fail(path, ": --dims/--type/--endian/--skip are for raw input, but this is a ",
                     inputFormatName(f), " file whose header gives them");
+    // NRRD, MetaImage and VTK headers are text; a whole file gzipped (name.vtk.gz) is not read
+    // by their importers (NRRD and MetaImage compress the data instead), so say so.
+    auto textHeader = [&](Result<ImportSource> r) -> Result<ImportSource> {
+        if (!r && looksGzip(path))
+            return fail(r.message(), " (the whole file is gzip-compressed; ",
+                        inputFormatName(f), " files are read uncompressed: gunzip it first)");
+        return r;
+    };
     switch (f) {
-        case InputFormat::kNrrd: return importNrrd(path);
-        case InputFormat::kMetaImage: return importMetaImage(path);
+        case InputFormat::kNrrd: return textHeader(importNrrd(path));
+        case InputFormat::kMetaImage: return textHeader(importMetaImage(path));
         case InputFormat::kNifti: return importNifti(path);
-        case InputFormat::kVtk: return importVtk(path);
+        case InputFormat::kVtk: return textHeader(importVtk(path));
         case InputFormat::kMrc: return importMrc(path);
         default: break;
     }
