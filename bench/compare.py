@@ -56,6 +56,7 @@ cache = a.cache or str(max(64 * 1024, volume_bytes // 8))
 only = set(x for x in a.only.split(",") if x)
 want = lambda k: not only or k in only
 log = open(os.path.join(a.out, "commands.txt"), "w")
+loads = []  # (run, load average before, after)
 
 
 def run(name, workers=None, extra=(), frames=None, subsample=None, timestep=None, repeat=1, session="builtin:fig9"):
@@ -77,6 +78,7 @@ def run(name, workers=None, extra=(), frames=None, subsample=None, timestep=None
     log.write(shown + "\n")
     log.flush()
     t0 = time.time()
+    load0 = loadavg()
     r = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     if r.returncode != 0:
         print(r.stdout[-3000:])
@@ -84,7 +86,18 @@ def run(name, workers=None, extra=(), frames=None, subsample=None, timestep=None
     rows = list(csv.DictReader(open(csvp)))
     summ = json.load(open(sump))
     summ["wall"] = time.time() - t0
+    load1 = loadavg()
+    log.write(f"#   {name}: {summ['wall']:.0f} s, load average before {load0}, after {load1}\n")
+    log.flush()
+    loads.append((name, load0, load1))
     return rows, summ
+
+
+def loadavg():  # the 1, 5 and 15 minute load averages (the machine is shared)
+    try:
+        return " ".join(open("/proc/loadavg").read().split()[:3])
+    except OSError:
+        return "?"
 
 
 def mean(rows, key):
@@ -232,6 +245,9 @@ def ratio(x, y, label, target):
 ratio("steady-page", "steady-replicated", "page DSM steady-state f/s / replicated", ">= 0.90")
 ratio("session-page", "session-object", "page DSM session average / object DSM (Access Many, direct)", ">= 2")
 ratio("t2-many", "t2-1", "object DSM Access Many / Access 1", ">= 10")
+md.append("\n### Load average (1, 5, 15 min) around each run\n\n| run | before | after |\n|---|---|---|")
+for name, l0, l1 in loads:
+    md.append(f"| {name} | {l0} | {l1} |")
 open(os.path.join(a.out, "report.md"), "w").write("\n".join(md) + "\n")
 json.dump(results, open(os.path.join(a.out, "results.json"), "w"), indent=2)
 print("\n".join(md))

@@ -29,7 +29,9 @@
 // coordinates (region origin + local). !A::kBatched: loadCell per cell as the walk reaches it,
 // stopping at the first crossing. A::kBatched: on entering a bottom macrocell the cells of the
 // ray's segment inside it are listed first (pretraversal) and read with one loadCells call
-// (paper §3, Figure 5, "Access Many"), then examined in order.
+// (paper §3, Figure 5, "Access Many"), then examined in order; a batched policy with
+// beginSegment()/endSegment() (the object DSM's Access Many) instead gets the segment bracketed
+// by those calls and its cells read lazily with loadCell, stopping at the first crossing.
 //
 // Ownership and threads: a Traverser belongs to one render thread. It borrows the setup, the
 // policy, the counters and the scratch buffers, which must outlive it.
@@ -480,6 +482,22 @@ bool Traverser<A>::walkCells(const int64_t lo[3], const int64_t hi[3], double t0
                             load(idx, cc);
                             return processCell<kMip>(st, cc, on);
                         });
+    } else if constexpr (requires { access_.beginSegment(), access_.endSegment(); }) {
+        // Access Many, segment pins (vmdsm/object_access.h): the policy acquires each brick of
+        // the segment once, when first read, and keeps it until endSegment; the cells are read
+        // lazily through it, so none behind the first crossing is read.
+        access_.beginSegment();
+        const bool stopped = walkGrid(1, lo, hi, t0, p0, t1,
+                                      [&](const int64_t* idx, double ta, double tb,
+                                          const double* pa, const double* pb) -> bool {
+                                          CellStep st;
+                                          fill(st, idx, ta, tb, pa, pb);
+                                          volume::CellCorners cc;
+                                          load(idx, cc);
+                                          return processCell<kMip>(st, cc, on);
+                                      });
+        access_.endSegment();
+        return stopped;
     } else {
         // Access Many: list the segment's cells, read them with one call, then examine them.
         const size_t cap = std::max<size_t>(1, setup_.batchCapacity);

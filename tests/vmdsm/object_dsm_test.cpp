@@ -84,6 +84,84 @@ TEST_P(ObjectDsmAssoc, EveryCellThroughEveryAccessPatternEqualsTheSource) {
 
 INSTANTIATE_TEST_SUITE_P(DirectAndAssociative, ObjectDsmAssoc, ::testing::Values(1u, 4u, 8u, 12u, 16u));
 
+// Access Many keeps a segment's bricks pinned; bricks of one direct-mapped set must not make it
+// wait for its own pin (that would time out and return zeros).
+TEST(ObjectDsm, AccessManySegmentWithBricksOfOneSetNeverWaitsForItself) {
+    auto l = makeLayout({128, 64, 64});  // 4 x 2 x 2 bricks of 32^3
+    ObjectDsmConfig cfg;
+    cfg.assoc = 1;
+    cfg.cacheBytes = l.bytesPerBrick();  // one slot: every remote brick maps to set 0
+    cfg.fetchTimeout = std::chrono::milliseconds(2000);
+    ObjCluster c(l, 2, cfg);
+    ObjectDsm& d = *c.dsm[1];
+    ObjectAccessMany<uint8_t> a(d);
+    // One segment along x and back: four remote bricks in one set, each needed twice.
+    std::vector<volume::CellCoord> cells;
+    for (uint64_t x = 0; x + 1 < 128; ++x) cells.push_back({x, 3, 5});
+    for (uint64_t x = 127; x-- > 0;) cells.push_back({x, 40, 40});
+    std::vector<volume::CellCorners> out(cells.size());
+    a.loadCells(cells.data(), cells.size(), out.data());
+    uint64_t bad = 0;
+    for (size_t i = 0; i < cells.size(); ++i)
+        for (int k = 0; k < 8; ++k)
+            if (out[i].v[k] != float(oracleValue(cells[i].x + (k >> 2 & 1), cells[i].y + (k >> 1 & 1),
+                                                 cells[i].z + (k & 1))))
+                ++bad;
+    EXPECT_EQ(bad, 0u);
+    EXPECT_TRUE(d.status().ok()) << d.status().message();
+    EXPECT_EQ(d.stats().slotWaits, 0u);
+    // Inside a segment a brick is acquired once; the same cells in one brick cost one acquire.
+    ObjectAccessMany<uint8_t> b(d);
+    std::vector<volume::CellCoord> inOne;
+    for (uint64_t z = 0; z + 1 < 32; ++z) inOne.push_back({33, 1, z});
+    std::vector<volume::CellCorners> o2(inOne.size());
+    b.loadCells(inOne.data(), inOne.size(), o2.data());
+    EXPECT_EQ(b.counters().acquires, 1u);
+    // After the segment nothing stays pinned: the one slot can be replaced at once.
+    ObjectAccess1<uint8_t> c1(d);
+    EXPECT_EQ(c1.voxel(100, 60, 60), float(oracleValue(100, 60, 60)));
+    EXPECT_EQ(c1.voxel(40, 1, 1), float(oracleValue(40, 1, 1)));
+    EXPECT_EQ(d.stats().slotWaits, 0u);
+}
+
+// Two threads' Access Many segments over a tiny direct-mapped cache: a policy never waits for a
+// slot while it holds a pin, so neither can wait for the other's (no timeout, no zero bricks).
+TEST(ObjectDsm, AccessManyThreadsSharingATinyCacheNeverDeadlock) {
+    auto l = makeLayout({128, 64, 64});
+    ObjectDsmConfig cfg;
+    cfg.assoc = 1;
+    cfg.cacheBytes = 2 * l.bytesPerBrick();  // two sets
+    cfg.fetchTimeout = std::chrono::milliseconds(2000);
+    ObjCluster c(l, 2, cfg);
+    ObjectDsm& d = *c.dsm[1];
+    std::atomic<uint64_t> bad{0};
+    auto work = [&](bool forward) {
+        ObjectAccessMany<uint8_t> a(d);
+        std::vector<volume::CellCoord> cells;
+        std::vector<volume::CellCorners> out;
+        for (uint64_t k = 0; k < 40; ++k) {
+            const uint64_t y = (k * 7) % 63, z = (k * 13) % 63;
+            cells.clear();
+            for (uint64_t i = 0; i + 1 < 128; ++i)
+                cells.push_back({forward ? i : 126 - i, y, (i / 8 + z) % 63});
+            out.resize(cells.size());
+            a.loadCells(cells.data(), cells.size(), out.data());
+            for (size_t i = 0; i < cells.size(); ++i)
+                for (int q = 0; q < 8; ++q)
+                    if (out[i].v[q] != float(oracleValue(cells[i].x + (q >> 2 & 1),
+                                                         cells[i].y + (q >> 1 & 1),
+                                                         cells[i].z + (q & 1))))
+                        ++bad;
+        }
+    };
+    std::thread t1(work, true), t2(work, false);
+    t1.join();
+    t2.join();
+    EXPECT_EQ(bad.load(), 0u);
+    EXPECT_TRUE(d.status().ok()) << d.status().message();
+    EXPECT_EQ(d.stats().failures, 0u);
+}
+
 TEST(ObjectDsm, DirectMappedSlotGeometry) {
     auto l = makeLayout({128, 64, 64});  // 16 bricks
     ObjectDsmConfig cfg;
