@@ -84,8 +84,10 @@ Result<FrameContext> FrameContext::create(const FrameSpec& spec, const VolumeVie
     for (int a = 0; a < 3; ++a)
         if (!(volume.spacing[a] > 0) || !std::isfinite(volume.spacing[a]))
             return fail("volume: spacing[", a, "] = ", num(volume.spacing[a]), " must be positive");
-    if (spec.width < 1 || spec.height < 1 || spec.width > 65536 || spec.height > 65536)
-        return fail("image: ", spec.width, "x", spec.height, " must be 1..65536 on each side");
+    if (spec.width < 1 || spec.width > 65536)
+        return fail("image.width: ", spec.width, " must be in 1..65536 pixels");
+    if (spec.height < 1 || spec.height > 65536)
+        return fail("image.height: ", spec.height, " must be in 1..65536 pixels");
     if (spec.tileSize < 1 || spec.tileSize > 4096)
         return fail("image.tile: ", spec.tileSize, " must be in 1..4096 pixels");
     if (!validEffects(spec.allEffects()))

@@ -261,6 +261,29 @@ Vec3 defaultSurfaceColor(size_t index) {
     return kPalette[index % (sizeof kPalette / sizeof kPalette[0])];
 }
 
+std::string sceneFileHelp() {
+    return R"(Scene file: JSON, e.g. {"dataset": "bonsai.vmdsm", "isovalue": 40}. Every key is checked: an
+unknown key, a wrong type or a bad value is an error naming the file and the field, exit status 1.
+  dataset      bricked volume (vmdsm brick, vmdsm gen); relative to the scene file's directory
+  mode         "isosurface" (default) or "mip" (maximum intensity projection)
+  isovalue     one number, or "surfaces": [{"isovalue": 40, "color": [r, g, b]}, ...] (up to 8);
+               each must lie in the dataset's value range (vmdsm info)
+  camera       {"projection": "perspective"|"orthographic", "eye", "target", "up", "fov" (degrees,
+               40), "height" (orthographic)}; missing eye/target/up: framing the volume, +z up
+  image        {"width": 512, "height": 512, "tile": 16}
+  lights       [{"type": "directional", "direction": [x, y, z]} or {"type": "point", "position":
+               [x, y, z]}, optional "color", "intensity"]; none: a headlight
+  effects      any of ["lambertian" (always on), "phong", "shadows", "depth_cue"]; one not listed
+               costs nothing (zero shadow rays without "shadows")
+  phong        {"specular": 0.4, "shininess": 32}
+  depth_cue    {"start", "end" (world distances), "strength": 0.75, "color" (the background)}
+  mip          {"window": [lo, hi] (the data range), "color"}
+  ambient 0.15, diffuse 0.85, background [r, g, b], shadow_bias 0.05 (voxels), macrocells true,
+  method       "exact" (default), "exact-float", "reference", "neubauer:K", "linear", "sampled:DT"
+  view         "shaded" (default), "normal", "tiles", "bricks", "tiles+bricks" (paper Figure 6)
+Full reference: docs/renderer.md. Command-line options override the scene's values.)";
+}
+
 Result<Scene> parseScene(const nlohmann::json& j, const std::string& path) {
     Scene s;
     s.path = path;

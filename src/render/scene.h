@@ -47,4 +47,8 @@ Status bindScene(Scene& scene, const volume::VolumeHeader& header);
 // Default colours for surfaces without one (by index).
 Vec3 defaultSurfaceColor(size_t index);
 
+// The scene file in brief, for `vmdsm render --help` (keys, defaults, a minimal example; the full
+// reference is docs/renderer.md). Plain text, lines under 100 columns.
+std::string sceneFileHelp();
+
 }  // namespace vmdsm::render

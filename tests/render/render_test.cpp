@@ -398,7 +398,10 @@ TEST(Render, FrameContextRejectsBadSpecsNamingTheField) {
     expectError(s, "method");
     s = blobSpec();
     s.width = 0;
-    expectError(s, "image");
+    expectError(s, "image.width: 0 must be in 1..65536");
+    s = blobSpec();
+    s.height = 70000;
+    expectError(s, "image.height: 70000");
 }
 
 TEST(ImageIo, PngAndExrWithDepthAndNormals) {

@@ -104,6 +104,29 @@ TEST(Scene, BadInputNamesTheField) {
     expectError(R"([1, 2])", "must be an object");
 }
 
+TEST(Scene, HelpTextNamesEveryKeyTheParserKnows) {
+    // The parser's own list of known keys (from its unknown-field error) against the --help text.
+    auto bad = parseScene(std::string(R"({"isovalue": 1, "no_such_key": 1})"), "s.json");
+    ASSERT_FALSE(bad.ok());
+    const std::string msg = bad.message();
+    const size_t open = msg.find("(known: ");
+    ASSERT_NE(open, std::string::npos) << msg;
+    std::string list = msg.substr(open + 8, msg.rfind(')') - open - 8);
+    const std::string help = sceneFileHelp();
+    int keys = 0;
+    for (size_t pos = 0; pos <= list.size();) {
+        const size_t comma = std::min(list.find(", ", pos), list.size());
+        const std::string key = list.substr(pos, comma - pos);
+        pos = comma + 2;
+        if (key == "description") continue;  // free text, not worth a help line
+        ++keys;
+        EXPECT_NE(help.find(key), std::string::npos) << "--help does not mention " << key;
+    }
+    EXPECT_GE(keys, 18);
+    for (const char* name : {"exact", "neubauer:K", "sampled:DT", "tiles+bricks", "depth_cue", "mip"})
+        EXPECT_NE(help.find(name), std::string::npos) << name;
+}
+
 TEST(Scene, BindChecksTheIsovalueAgainstTheDataRangeAndFillsTheCamera) {
     volume::VolumeHeader h;
     h.dims = {256, 256, 128};
