@@ -103,6 +103,7 @@ int serve(const std::shared_ptr<viewer::FrameSource>& source, const ViewArgs& a,
         initial.isovalue = a.isovalue;
     }
     initial.mode = a.mode == "mip" ? viewer::RenderMode::kMip : viewer::RenderMode::kIsosurface;
+    initial.timestep = info.initialTimestep;
     opt.initialView = initial;
 
     sigset_t stopSignals = stopSignalSet();

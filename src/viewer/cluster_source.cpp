@@ -58,6 +58,8 @@ Result<std::unique_ptr<ClusterFrameSource>> ClusterFrameSource::create(
     info.voxelType = fv->voxelType;
     info.timesteps = std::max(1, fv->timesteps);
     s->timestep_ = v.timestep;
+    // A time-varying run starts at its own timestep, not at 0 (no switch before the first frame).
+    if (info.timesteps > 1) info.initialTimestep = std::clamp(v.timestep, 0, info.timesteps - 1);
     if (volume.gen) {
         info.name = volume.describe();
         auto pv = volume::ProceduralVolume::create(*volume.gen);

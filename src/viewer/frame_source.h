@@ -44,6 +44,7 @@ struct DataInfo {
     double valueMin = 0, valueMax = 1;
     std::string voxelType;
     int timesteps = 1;
+    int initialTimestep = 0;  // the timestep the first view shows (0 .. timesteps-1)
 };
 
 struct Histogram {
