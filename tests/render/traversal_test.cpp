@@ -511,7 +511,8 @@ TEST(Traversal, WatertightUnderSubPixelJitter) {
     for (const Plane& pl : {Plane{{1, 2, 3}, 0}, Plane{{1, 1, 1}, 0}, Plane{{0, 0, 1}, 0}}) {
         auto vol = MemVolume::make({17, 17, 17}, pl, MacrocellParams{4, 2});
         const double iso = pl.n.z == 1 && pl.n.x == 0 ? 8.0 : 24.0;
-        for (Method m : {Method::exact(), Method::exactFloat(), Method::linear()}) {
+        for (Method m : {Method::exact(), Method::exactFloat(), Method::linear(), Method::neubauer(2),
+                         Method::sampled(0.5)}) {
             Tracer<PointerAccess<float>> tr(vol->view(), {iso}, vol->access(), m);
             std::mt19937_64 rng(17);
             std::uniform_real_distribution<double> u(0, 1);
@@ -541,7 +542,12 @@ TEST(Traversal, WatertightUnderSubPixelJitter) {
                                 EXPECT_TRUE(false) << m.name() << " spurious hit";
                             }
                             if (ref && got.size() == 1) {
-                                EXPECT_NEAR(got[0].t, *ref, 3e-4);
+                                // Sampling with macrocells: a crossing between a chain's last
+                                // sample and the exit into a skipped macrocell on the other side
+                                // is reported at that macrocell's entry (docs/renderer.md), at
+                                // most dt late; everything else is exact for a plane.
+                                const double tol = m.kind == MethodKind::kSampled ? m.dt : 3e-4;
+                                EXPECT_NEAR(got[0].t, *ref, tol) << m.name();
                             }
                         }
                 }
