@@ -204,6 +204,19 @@ int runRender(const RenderOptions& o) {
 
 }  // namespace
 
+const char* const kRenderOutputHelp =
+    "Output: the image at -o (PNG, or OpenEXR RGB for .exr); --exr also writes <output>.exr with\n"
+    "Z (hit distance in world units, 0 on a miss), N.X N.Y N.Z (unit normal) and mask channels.\n"
+    "Prints the wall and CPU time per frame and the counters (primary and shadow rays, hits,\n"
+    "macrocells visited/skipped, cells visited, voxel reads, loadCell/loadCells calls, root\n"
+    "iterations, degenerate normals). The image is the same for any --threads.\n"
+    "Examples:\n"
+    "  vmdsm render scene.json -o out.png\n"
+    "  vmdsm render scene.json -o out.png --exr --view tiles+bricks --threads 4\n"
+    "  vmdsm render scene.json -o out.png --effects phong,shadows --isovalue 40,90\n"
+    "  vmdsm render scene.json -o base.png --method sampled:0.5 --no-macrocells --frames 5\n"
+    "  vmdsm render scene.json -o mip.png --effects mip";
+
 void addRenderCommand(CLI::App& app, int& exitCode) {
     auto* cmd = app.add_subcommand(
         "render", "Render one frame of a scene file (isosurfaces or MIP) on this machine and write "
@@ -218,8 +231,11 @@ void addRenderCommand(CLI::App& app, int& exitCode) {
     cmd->add_option("--threads", o->threads, "Render threads (default: cores, at most 8)")
         ->check(CLI::Range(1, 256));
     cmd->add_option("--method", o->method,
-                    "Intersection: exact | exact-float | reference | neubauer:K | linear | sampled:DT");
-    cmd->add_option("--view", o->view, "shaded | normal | tiles | bricks | tiles+bricks");
+                    "Intersection: exact | exact-float | reference | neubauer:K | linear | "
+                    "sampled:DT (default: the scene's, else exact)");
+    cmd->add_option("--view", o->view,
+                    "shaded | normal | tiles | bricks | tiles+bricks (default: the scene's, else "
+                    "shaded)");
     cmd->add_option("--effects", o->effects,
                     "Comma list replacing the scene's: phong,shadows,depth_cue (lambertian is "
                     "always on), mip, or none");
@@ -237,6 +253,7 @@ void addRenderCommand(CLI::App& app, int& exitCode) {
                   "Walk every cell (the plain ray caster baseline)");
     cmd->add_option("--frames", o->frames, "Render the frame N times and report the median")
         ->check(CLI::Range(1, 100000));
+    cmd->footer(render::sceneFileHelp() + "\n\n" + kRenderOutputHelp);
     cmd->callback([o, fov, &exitCode] {
         o->fovGiven = fov->count() > 0;
         exitCode = runRender(*o);

@@ -1,7 +1,8 @@
 // `vmdsm render` end to end, run as a user would (issue 3): a scene file over a small generated
 // sphere; PNG and EXR with depth and normal channels; the diagnostic views; the counters prove
 // that a disabled effect costs nothing; the same image for any thread count; every bad-input case
-// of issue 3 item 9 exits with status 1, prints one error naming the field and writes no image.
+// of issue 3 item 9 exits with status 1, prints one error naming the field and writes no image;
+// --help describes the scene file.
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -238,6 +239,15 @@ TEST_F(RenderCommand, BadInputNamesTheFieldAndExitsWithStatus1) {
     const RunResult none = vmdsm(dir_, std::string("render ") + dir_.file("nope.json") + " -o " + dir_.file("x.png"));
     EXPECT_EQ(none.status, 1);
     EXPECT_NE(none.err.find("nope.json: cannot open scene file"), std::string::npos) << none.err;
+}
+
+TEST_F(RenderCommand, HelpDescribesTheSceneFileAndTheOutput) {
+    const RunResult r = vmdsm(dir_, "render --help");
+    ASSERT_EQ(r.status, 0) << r.err;
+    for (const char* want : {"SCENE", "--output", "--method", "--view", "--effects", "--exr",
+                             "Scene file", "isovalue", "surfaces", "camera", "effects", "shadows",
+                             "Z (hit distance", "Examples:", "docs/renderer.md"})
+        EXPECT_NE(r.out.find(want), std::string::npos) << "--help lacks " << want;
 }
 
 }  // namespace
