@@ -3,6 +3,7 @@
 #include <cmath>
 
 #include "app/net_options.h"
+#include "render/image_io.h"
 #include "render/scene.h"
 #include "volume/bricked_volume.h"
 
@@ -35,6 +36,14 @@ void addClusterRunOptions(CLI::App* cmd, ClusterCliArgs& a) {
     cmd->add_option("--tile", a.tile, "Tile edge in pixels")->capture_default_str()->group(ig);
     cmd->add_option("--isovalue", a.isovalue, "Starting isovalue (default: the volume's)")
         ->group(ig);
+    cmd->add_option("--threads", a.threads, "Render threads per worker")
+        ->capture_default_str()
+        ->group("Scheduling");
+    cmd->add_flag("-q,--quiet", a.quiet, "Less logging");
+    addClusterOnlyOptions(cmd, a);
+}
+
+void addClusterOnlyOptions(CLI::App* cmd, ClusterCliArgs& a) {
     const char* sg = "Scheduling";
     cmd->add_option("--schedule", a.schedule, "dynamic | static task assignment")
         ->capture_default_str()
@@ -43,9 +52,6 @@ void addClusterRunOptions(CLI::App* cmd, ClusterCliArgs& a) {
         ->capture_default_str()
         ->group(sg);
     cmd->add_option("--backlog", a.backlog, "Tasks queued per worker (dynamic)")
-        ->capture_default_str()
-        ->group(sg);
-    cmd->add_option("--threads", a.threads, "Render threads per worker")
         ->capture_default_str()
         ->group(sg);
     cmd->add_option("--subtask-tiles", a.subtaskTiles, "Tiles per subtask (TaskManager)")
@@ -61,7 +67,6 @@ void addClusterRunOptions(CLI::App* cmd, ClusterCliArgs& a) {
                     "Seconds a frame may make no progress before the run fails")
         ->capture_default_str()
         ->group(sg);
-    cmd->add_flag("-q,--quiet", a.quiet, "Less logging");
     cmd->add_option("--test-die-rank", a.dieRank, "(tests) this worker rank exits abruptly ...")
         ->group("");
     cmd->add_option("--test-die-after-tiles", a.dieAfterTiles, "(tests) ... after N tiles")
@@ -79,6 +84,11 @@ Result<cluster::RunOptions> makeRunOptions(const ClusterCliArgs& a, render::Scen
     o.dieRank = a.dieRank;
     o.dieAfterTiles = a.dieAfterTiles;
     o.startTimeout = std::chrono::milliseconds(int64_t(a.startTimeoutS * 1000));
+    if (!a.net.hostFile.empty()) {  // for naming a rank that never joins
+        auto hosts = net::readHostFile(a.net.hostFile);
+        if (!hosts) return hosts.error();
+        o.peerAddresses = std::move(*hosts);
+    }
     auto sched = cluster::parseSchedule(a.schedule);
     if (!sched) return sched.error();
     o.schedule.schedule = *sched;
@@ -94,7 +104,10 @@ Result<cluster::RunOptions> makeRunOptions(const ClusterCliArgs& a, render::Scen
 
     render::Scene scene;
     bool haveScene = false;
-    if (!a.scene.empty()) {
+    if (a.preparedScene) {
+        scene = *a.preparedScene;
+        haveScene = true;
+    } else if (!a.scene.empty()) {
         auto s = render::loadScene(a.scene);
         if (!s) return s.error();
         scene = std::move(*s);
@@ -174,7 +187,7 @@ int runSessionCommand(const ClusterCliArgs& a, const SessionOutputs& out) {
         return 1;
     }
     cluster::RunOptions& o = *opts;
-    const bool haveScene = !a.scene.empty();
+    const bool haveScene = !a.scene.empty() || a.preparedScene.has_value();
     const double isoOverride = a.isovalue;
     const render::FrameSpec base = o.base;
     const bool isSupervisor = cluster->rank == 0;
@@ -213,7 +226,12 @@ int runSessionCommand(const ClusterCliArgs& a, const SessionOutputs& out) {
     o.framesEvery = out.framesEvery;
     o.framesExt = out.framesExt;
     o.lastFramePath = out.output;
-    auto sum = cluster::runCluster(*cluster, o);
+    std::optional<render::Framebuffer> last;  // for the aux EXR (rank 0)
+    cluster::FrameCallback onFrame;
+    if (!out.auxOutput.empty())
+        onFrame = [&last](const cluster::SessionFrame&, const cluster::FrameRecord&,
+                          const render::Framebuffer& fb) { last = fb; };
+    auto sum = cluster::runCluster(*cluster, o, onFrame);
     if (!sum) {
         std::fprintf(stderr, "vmdsm session: rank %d: error: %s\n", cluster->rank,
                      sum.message().c_str());
@@ -228,6 +246,15 @@ int runSessionCommand(const ClusterCliArgs& a, const SessionOutputs& out) {
                         (unsigned long long)sum->reissued);
             for (const auto& l : sum->lost) std::printf("  %s\n", l.c_str());
         }
+        if (last) {
+            if (Status st = render::writeImage(*last, out.auxOutput, {.aux = true}); !st) {
+                std::fprintf(stderr, "vmdsm session: error: %s\n", st.message().c_str());
+                return 1;
+            }
+        }
+        if (!out.output.empty())
+            std::printf("wrote %s%s%s (rank 0 of %d)\n", out.output.c_str(),
+                        last ? " and " : "", last ? out.auxOutput.c_str() : "", cluster->size);
         std::fflush(stdout);
         if (!out.summaryJson.empty()) {
             nlohmann::json j{{"frames", sum->frames},

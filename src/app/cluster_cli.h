@@ -5,6 +5,7 @@
 #pragma once
 
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -25,6 +26,9 @@ struct ClusterCliArgs {
     uint64_t seed = 1;
     int brickEdge = 32;
     std::string scene;
+    // A scene already loaded (and changed by command-line overrides: `vmdsm render`); used
+    // instead of loading `scene`. Bound to the volume by makeRunOptions.
+    std::optional<render::Scene> preparedScene;
     int width = 512, height = 512, tile = 16;
     double isovalue = std::numeric_limits<double>::quiet_NaN();
     std::string schedule = "dynamic";
@@ -42,6 +46,10 @@ struct ClusterCliArgs {
 };
 
 void addClusterRunOptions(CLI::App* cmd, ClusterCliArgs& a);
+// The part of addClusterRunOptions a command with its own volume, image, --threads and --quiet
+// options adds (`vmdsm render`): scheduling and task geometry, timeouts, the DSM flags
+// (dsm_options.h), the cluster flags (net_options.h).
+void addClusterOnlyOptions(CLI::App* cmd, ClusterCliArgs& a);
 
 // Fills everything but the session and the outputs; loads the scene if one was given (its
 // dataset is the volume unless --volume/--gen says otherwise).
@@ -64,6 +72,8 @@ struct SessionOutputs {
     int framesEvery = 1;
     std::string framesExt = "png";
     std::string output;       // the last frame
+    std::string auxOutput;    // the last frame again as EXR with depth/normal/mask (needs
+                              // --pixels full)
     std::string saveSession;  // the resolved session as JSON lines
     std::string summaryJson;  // run summary (frames, mean f/s, …) as JSON
 };

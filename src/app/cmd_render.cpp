@@ -12,6 +12,7 @@
 #include <thread>
 #include <vector>
 
+#include "app/cluster_cli.h"
 #include "app/commands.h"
 #include "render/image_io.h"
 #include "render/scene.h"
@@ -32,6 +33,9 @@ struct RenderOptions {
     std::vector<double> isovalues, eye, target, up;
     double fov = 0;
     bool fovGiven = false;
+    // Over a cluster (the bootstrap says size > 1): the DSM, scheduling and cluster flags.
+    ClusterCliArgs cluster;
+    bool threadsGiven = false;
 };
 
 int error(const std::string& msg) {
@@ -111,6 +115,29 @@ std::string exrPathFor(const std::string& out) {
     return p.replace_extension(".exr").string();
 }
 
+// `vmdsm render` launched as a cluster (vmdsm launch, mpirun, a host file): the same image,
+// rendered by the workers of cluster::runCluster as a one-frame session of the scene (its
+// camera, isovalues, effects, method, view and image size, after the command line's
+// overrides); rank 0 writes it. --threads is per worker (default 2), --frames renders the frame
+// that many times.
+int runRenderOnCluster(const RenderOptions& o, render::Scene scene) {
+    ClusterCliArgs a = o.cluster;
+    a.scene = scene.path;
+    a.volume = scene.dataset;
+    a.width = scene.frame.width;
+    a.height = scene.frame.height;
+    a.tile = scene.frame.tileSize;
+    a.preparedScene = std::move(scene);
+    if (o.threadsGiven) a.threads = o.threads;
+    if (o.exr && a.pixels == "rgb") a.pixels = "full";  // depth and normals for the aux EXR
+    SessionOutputs out;
+    out.sessionSpec = "scene";
+    out.output = o.output;
+    out.repeat = std::max(1, o.frames);
+    if (o.exr) out.auxOutput = fs::path(o.output).extension() == ".exr" ? o.output : exrPathFor(o.output);
+    return runSessionCommand(a, out);
+}
+
 int runRender(const RenderOptions& o) {
     auto loaded = render::loadScene(o.scene);
     if (!loaded) return error(loaded.message());
@@ -120,6 +147,11 @@ int runRender(const RenderOptions& o) {
         return error(scene.error("dataset: missing (give \"dataset\" in the scene or --dataset)").message);
     if (!fs::exists(scene.dataset))
         return error(scene.error("dataset: " + scene.dataset + ": no such file").message);
+    {
+        auto cluster = net::resolveCluster(o.cluster.net);
+        if (!cluster) return error(cluster.message());
+        if (cluster->size > 1) return runRenderOnCluster(o, std::move(scene));
+    }
     auto vol = volume::BrickedVolume::open(scene.dataset);
     if (!vol) return error(scene.error("dataset: " + vol.message()).message);
     if (Status st = render::bindScene(scene, vol->header()); !st.ok()) return error(st.message());
@@ -253,9 +285,18 @@ void addRenderCommand(CLI::App& app, int& exitCode) {
                   "Walk every cell (the plain ray caster baseline)");
     cmd->add_option("--frames", o->frames, "Render the frame N times and report the median")
         ->check(CLI::Range(1, 100000));
-    cmd->footer(render::sceneFileHelp() + "\n\n" + kRenderOutputHelp);
-    cmd->callback([o, fov, &exitCode] {
+    cmd->add_flag("-q,--quiet", o->cluster.quiet, "Cluster runs: less logging");
+    addClusterOnlyOptions(cmd, o->cluster);
+    auto* threads = cmd->get_option("--threads");
+    cmd->footer(
+        render::sceneFileHelp() + "\n\n" + kRenderOutputHelp + "\n\n" +
+        "Over a cluster (vmdsm launch --nodes N -- render ..., mpirun, --hostfile): rank 0 "
+        "supervises and writes the image, the other ranks own the volume's bricks (--dsm "
+        "page|object|replicated) and render; --threads is then per worker. Example: vmdsm launch "
+        "--nodes 3 -- render scene.json -o out.png --dsm page");
+    cmd->callback([o, fov, threads, &exitCode] {
         o->fovGiven = fov->count() > 0;
+        o->threadsGiven = threads->count() > 0;
         exitCode = runRender(*o);
     });
 }

@@ -13,6 +13,7 @@
 
 #include "cluster/macrocell_exchange.h"
 #include "cluster/protocol.h"
+#include "cluster/timestep_change.h"
 #include "cluster/worker.h"
 #include "net/communicator.h"
 #include "render/image_io.h"
@@ -49,6 +50,9 @@ struct OpenedVolume {
     volume::MacrocellParams mc{};
     std::optional<volume::MacrocellGrid> grid;  // from the file; procedural: assembled later
     std::unique_ptr<dsm::BrickSource> source;
+    // Switches every rank to another timestep (procedural volumes: timestep_change.h); empty
+    // for a dataset file (one timestep).
+    std::function<Status(int timestep)> switchTimestep;
 };
 
 Result<OpenedVolume> openVolume(const VolumeSource& v) {
@@ -154,164 +158,89 @@ void fillDsmCounters(const dsm::VolumeStore& store, WorkerCounters& c) {
     }
 }
 
-// The supervisor's (or a single process's) frame loop. renderOne returns true for a complete
-// frame, false for a cancelled one; `ranks` gets the rank of each record.perWorker entry.
-using RenderOne = std::function<Result<bool>(const FrameParams&, const render::FrameContext&,
-                                             const std::atomic<bool>* cancel,
-                                             render::Framebuffer&, FrameRecord&,
-                                             std::vector<int>& ranks)>;
+// The supervisor's (or a single process's) replay of the session.
+using RenderOne = std::function<Status(const FrameParams&, const render::FrameContext&,
+                                       render::Framebuffer&, FrameRecord&)>;
 
-// A recorded session as a feed: its frames in order, each `repeat` times.
-class SessionFeed final : public FrameFeed {
-public:
-    SessionFeed(Session s, int repeat) : s_(std::move(s)), repeat_(std::max(1, repeat)) {}
-    std::optional<FrameJob> next() override {
-        if (i_ >= s_.frames.size()) return std::nullopt;
-        FrameJob j;
-        j.frame = s_.frames[i_];
-        j.rep = rep_;
-        if (++rep_ == repeat_) {
-            rep_ = 0;
-            ++i_;
-        }
-        return j;
-    }
-    void done(FrameDone&&) override {}
-    const std::string& name() const { return s_.name; }
-
-private:
-    Session s_;
-    int repeat_;
-    size_t i_ = 0;
-    int rep_ = 0;
-};
-
-Result<RunSummary> frameLoop(const RunOptions& o, const OpenedVolume& v, int workers,
-                             const RenderOne& renderOne, const FrameCallback& onFrame) {
-    FeedVolume fv;
-    SessionVolume& sv = fv.volume;
+Result<RunSummary> replay(const RunOptions& o, const OpenedVolume& v, const RenderOne& renderOne,
+                          const FrameCallback& onFrame) {
+    SessionVolume sv;
     sv.dims = v.layout().dims();
     sv.spacing = v.spacing;
     sv.valueMin = v.valueMin;
     sv.valueMax = v.valueMax;
     sv.isovalue = v.defaultIso;
     sv.timestep = v.timestep;
-    fv.voxelType = std::string(volume::voxelTypeName(v.layout().voxelType()));
-    fv.workers = workers;
-    fv.dsm = o.dsm.describe();
-    // The frames: the interactive feed if there is one, else the session.
-    std::unique_ptr<SessionFeed> sessionFeed;
-    FrameFeed* feed = o.feed.get();
-    if (!feed) {
-        if (!o.session) return fail("no session to render");
-        auto session = o.session(sv);
-        if (!session) return session.error();
-        sessionFeed = std::make_unique<SessionFeed>(std::move(*session), o.repeat);
-        feed = sessionFeed.get();
-    }
-    const std::string feedName = sessionFeed ? sessionFeed->name() : std::string("interactive");
-    // The feed hears of every way out of here.
-    struct Ender {
-        FrameFeed* f;
-        Status status;
-        ~Ender() { f->ended(status); }
-    } ender{feed, {}};
-    auto failed = [&](Error e) -> Result<RunSummary> {
-        ender.status = e;
-        return e;
-    };
+    const int runTimestep = v.timestep;  // a frame that gives none (SessionFrame::timestep < 0)
+    if (!o.session) return fail("no session to render");
+    auto session = o.session(sv);
+    if (!session) return session.error();
     CsvWriter csv;
     if (!o.csvPath.empty())
-        if (Status s = csv.open(o.csvPath); !s) return failed(s.error());
+        if (Status s = csv.open(o.csvPath); !s) return s.error();
     if (!o.framesDir.empty()) {
         std::error_code ec;
         std::filesystem::create_directories(o.framesDir, ec);
-        if (ec)
-            return failed(fail(o.framesDir, ": cannot create the frames directory: ", ec.message()));
+        if (ec) return fail(o.framesDir, ": cannot create the frames directory: ", ec.message());
     }
-    feed->started(fv);
-    const render::VolumeView view = viewOf(v);
+    render::VolumeView view = viewOf(v);
     RunSummary sum;
     sum.supervisor = true;
     uint64_t seq = 0;
     bool warnedTimestep = false;
     render::Framebuffer fb;
-    while (std::optional<FrameJob> job = feed->next()) {
-        const SessionFrame& sf = job->frame;
-        const int rep = job->rep;
-        if (sf.timestep != v.timestep && !warnedTimestep && v.source) {
+    for (const SessionFrame& sf : session->frames) {
+        const int wantTimestep = sf.timestep < 0 ? runTimestep : sf.timestep;
+        if (wantTimestep != v.timestep && v.switchTimestep) {  // a phase between two frames
+            if (Status ts = v.switchTimestep(wantTimestep); !ts)
+                return fail("frame ", sf.index, ": ", ts.message());
+            view = viewOf(v);
+        } else if (wantTimestep != v.timestep && !warnedTimestep) {
             say(o.quiet, "vmdsm: %s\n",
-                "note: the session asks for timestep " + std::to_string(sf.timestep) +
+                "note: the session asks for timestep " + std::to_string(wantTimestep) +
                     " but the volume is timestep " + std::to_string(v.timestep) +
-                    "; one volume is rendered per run (give --timestep)");
+                    "; a dataset file has one timestep: it is rendered for every frame");
             warnedTimestep = true;
         }
-        FrameParams p;
-        p.frame = ++seq;
-        p.sessionFrame = sf.index;
-        p.camera = sf.camera;
-        p.isovalue = sf.isovalue;
-        p.timestep = sf.timestep;
-        p.width = job->width ? job->width : uint32_t(o.base.width);
-        p.height = job->height ? job->height : uint32_t(o.base.height);
-        p.tileSize = uint32_t(o.base.tileSize);
-        p.look = job->look;
-        FrameDone done;
-        if (job->cancel && job->cancel->load()) {  // cancelled while waiting: nothing to do
-            done.cancelled = true;
-            feed->done(std::move(done));
-            continue;
-        }
-        auto ctx = render::FrameContext::create(frameSpecFor(o.base, p), view);
-        if (!ctx) {
-            Error e = fail(feedName, ": frame ", sf.index, ": ", ctx.message());
-            if (sessionFeed) return failed(e);
-            done.status = e;  // a view the renderer refuses: the run goes on
-            feed->done(std::move(done));
-            continue;
-        }
-        fb = render::Framebuffer(int(p.width), int(p.height));
-        FrameRecord rec;
-        rec.frame = sf.index;
-        rec.rep = rep;
-        auto complete = renderOne(p, *ctx, job->cancel, fb, rec, done.ranks);
-        if (!complete) {
-            Error e = fail("frame ", sf.index, ": ", complete.message());
-            done.status = e;
-            feed->done(std::move(done));
-            return failed(e);
-        }
-        if (!*complete) {
-            done.cancelled = true;
-            feed->done(std::move(done));
-            continue;
-        }
-        ++sum.frames;
-        sum.seconds += rec.seconds;
-        sum.reissued += rec.reissued;
-        if (!o.csvPath.empty())
-            if (Status s = csv.write(rec); !s) return failed(s.error());
-        const bool lastRep = rep + 1 == std::max(1, o.repeat);
-        if (lastRep && !o.framesDir.empty() && sf.index % std::max(1, o.framesEvery) == 0) {
-            char name[64];
-            std::snprintf(name, sizeof name, "frame_%04d.%s", sf.index, o.framesExt.c_str());
-            if (Status s = render::writeImage(fb, o.framesDir + "/" + name); !s)
-                return failed(s.error());
-        }
-        if (onFrame) onFrame(sf, rec, fb);
-        if (!o.quiet && sessionFeed && (sum.frames % 50 == 0))
-            std::fprintf(stderr, "vmdsm: frame %d (%d rendered), %.3f s, %.2f f/s\n", sf.index,
-                         sum.frames, rec.seconds, rec.seconds > 0 ? 1 / rec.seconds : 0.0);
-        if (!sessionFeed) {
-            done.record = rec;
-            done.threadsPerWorker = o.threads;
-            done.image = std::move(fb);
-            fb = render::Framebuffer();
-            feed->done(std::move(done));
+        for (int rep = 0; rep < std::max(1, o.repeat); ++rep) {
+            FrameParams p;
+            p.frame = ++seq;
+            p.sessionFrame = sf.index;
+            p.camera = sf.camera;
+            p.isovalue = sf.isovalue;
+            p.timestep = v.timestep;  // the timestep rendered
+            p.width = uint32_t(o.base.width);
+            p.height = uint32_t(o.base.height);
+            p.tileSize = uint32_t(o.base.tileSize);
+            auto ctx = render::FrameContext::create(frameSpecFor(o.base, p), view);
+            if (!ctx) return fail(session->name, ": frame ", sf.index, ": ", ctx.message());
+            fb = render::Framebuffer(o.base.width, o.base.height);
+            FrameRecord rec;
+            rec.frame = sf.index;
+            rec.rep = rep;
+            if (Status s = renderOne(p, *ctx, fb, rec); !s)
+                return fail("frame ", sf.index, ": ", s.message());
+            ++sum.frames;
+            sum.seconds += rec.seconds;
+            sum.reissued += rec.reissued;
+            if (!o.csvPath.empty())
+                if (Status s = csv.write(rec); !s) return s.error();
+            const bool lastRep = rep + 1 == std::max(1, o.repeat);
+            if (lastRep && !o.framesDir.empty() && sf.index % std::max(1, o.framesEvery) == 0) {
+                char name[64];
+                std::snprintf(name, sizeof name, "frame_%04d.%s", sf.index, o.framesExt.c_str());
+                if (Status s = render::writeImage(fb, o.framesDir + "/" + name); !s)
+                    return s.error();
+            }
+            if (onFrame) onFrame(sf, rec, fb);
+            if (!o.quiet && (sum.frames % 50 == 0))
+                std::fprintf(stderr, "vmdsm: frame %d (%d rendered), %.3f s, %.2f f/s\n",
+                             sf.index, sum.frames, rec.seconds,
+                             rec.seconds > 0 ? 1 / rec.seconds : 0.0);
         }
     }
     if (!o.lastFramePath.empty())
-        if (Status s = render::writeImage(fb, o.lastFramePath); !s) return failed(s.error());
+        if (Status s = render::writeImage(fb, o.lastFramePath); !s) return s.error();
     sum.meanFps = sum.seconds > 0 ? sum.frames / sum.seconds : 0;
     return sum;
 }
@@ -340,14 +269,12 @@ Result<RunSummary> runLocal(const RunOptions& o, OpenedVolume& v, const FrameCal
         using T = decltype(tag);
         dsm::visitAccess<T>(**store, [&](auto makeAccess) {
             using A = decltype(makeAccess());
-            // One process: frames are not cancellable (the renderer runs every tile).
-            RenderOne one = [&](const FrameParams&, const render::FrameContext& fc,
-                                const std::atomic<bool>*, render::Framebuffer& fb,
-                                FrameRecord& rec, std::vector<int>& ranks) -> Result<bool> {
+            RenderOne one = [&](const FrameParams& fp, const render::FrameContext& fc,
+                                render::Framebuffer& fb, FrameRecord& rec) -> Status {
                 auto st = render::renderFrame<A>(pool, fc, [&](unsigned) { return makeAccess(); },
                                                  fb);
                 if (!st) return st.error();
-                if (Status s = (*store)->status(); !s) return s.error();
+                if (Status s = (*store)->status(); !s) return s;
                 cellsTotal += st->counters.cellsVisited;
                 WorkerCounters now;
                 now.tiles = last.tiles + uint64_t(st->tiles);
@@ -357,15 +284,23 @@ Result<RunSummary> runLocal(const RunOptions& o, OpenedVolume& v, const FrameCal
                 fillDsmCounters(**store, now);
                 rec.seconds = st->seconds;
                 rec.isovalue = fc.spec().surfaces[0].isovalue;
+                rec.timestep = fp.timestep;
                 rec.tiles = st->tiles;
                 rec.tasks = st->tiles;
                 rec.workers = 1;
                 rec.perWorker = {difference(now, last)};
-                ranks = {0};
                 last = now;
-                return true;
+                return {};
             };
-            out = frameLoop(o, v, 0, one, onFrame);
+            if (dynamic_cast<const dsm::ProceduralBrickSource*>(v.source.get()))
+                v.switchTimestep = [&](int t) -> Status {
+                    auto src = reloadAtTimestep(*v.source, t, **store);
+                    if (!src) return src.error();
+                    v.source = std::move(*src);
+                    v.timestep = t;
+                    return finishGrid(v, ownedFinestLevel(v.layout(), v.mc, **store, 0));
+                };
+            out = replay(o, v, one, onFrame);
         });
     });
     pool.stop();
@@ -423,6 +358,8 @@ Result<RunSummary> runCluster(const net::ClusterConfig& cluster, const RunOption
     StartState st;
     std::atomic<SupervisorCore*> core{nullptr};
     std::atomic<WorkerCore*> worker{nullptr};
+    std::atomic<TimestepChange*> tsChange{nullptr};  // supervisor, during the frame loop
+    TimestepFollower tsFollow;                       // worker
     Handlers h;
     if (isSupervisor) {
         h.result = [&](const net::Message& m) {
@@ -469,15 +406,27 @@ Result<RunSummary> runCluster(const net::ClusterConfig& cluster, const RunOption
             st.shutdown = true;
             st.cv.notify_all();
         };
+        h.timestep = [&](const net::Message& m) { tsFollow.onRequest(m); };
+        h.timestepGrid = [&](const net::Message& m) { tsFollow.onGrid(m); };
+    }
+    if (isSupervisor) {
+        h.timestepMc = [&](const net::Message& m) {
+            if (TimestepChange* c = tsChange.load()) c->onMc(m);
+        };
+        h.timestepDone = [&](const net::Message& m) {
+            if (TimestepChange* c = tsChange.load()) c->onDone(m);
+        };
     }
     if (Status s = registerTypes(comm, h); !s) return s.error();
     comm.onPeerLost([&](int peer, std::string_view why) {
         if (isSupervisor) {
             if (SupervisorCore* c = core.load()) c->postLost(peer, std::string(why));
+            if (TimestepChange* c = tsChange.load()) c->onLost(peer);
             std::lock_guard lk(st.mu);
             st.lost.insert(peer);
             st.cv.notify_all();
         } else if (peer == 0) {
+            tsFollow.onSupervisorLost();
             std::lock_guard lk(st.mu);
             st.supervisorLost = true;
             st.supervisorReason = std::string(why);
@@ -485,20 +434,24 @@ Result<RunSummary> runCluster(const net::ClusterConfig& cluster, const RunOption
         }
     });
     if (Status s = comm.join(cluster); !s) {
-        // Name whom we were waiting for. The message layer's join does not say which ranks did
-        // connect, so rank 0 lists every worker (with its host-file address when there is one).
+        // Name whom we were waiting for: the message layer says which ranks never connected;
+        // add each one's host-file address (o.peerAddresses) when there is one.
         std::string who;
-        if (isSupervisor) {
-            for (int r = 1; r < size; ++r)
-                who += (who.empty() ? "" : ", ") + std::string("rank ") + std::to_string(r);
-            who = "; rank 0 was waiting for worker(s) " + who + " (launched by " +
+        for (int r : comm.unjoinedPeers()) {
+            who += (who.empty() ? "" : ", ") + std::string("rank ") + std::to_string(r);
+            if (size_t(r) < o.peerAddresses.size())
+                who += " (" + o.peerAddresses[size_t(r)].toString() + " in the host file)";
+        }
+        if (!who.empty())
+            who = "; rank " + std::to_string(rank) + " never heard from " + who + " (launched by " +
                   cluster.source + ")";
-        } else {
+        else if (!isSupervisor)
             who = "; could not join rank 0" +
                   (cluster.coordinator ? " at " + cluster.coordinator->toString() : std::string());
-        }
         return fail("joining the cluster: ", s.message(), who);
     }
+    // Everyone has read rank 0's address: the rendezvous file has served (none is left behind).
+    if (isSupervisor && !cluster.rendezvousFile.empty()) (void)::unlink(cluster.rendezvousFile.c_str());
 
     auto waitFor = [&](auto pred, const char* what) -> Status {
         std::unique_lock lk(st.mu);
@@ -564,15 +517,26 @@ Result<RunSummary> runCluster(const net::ClusterConfig& cluster, const RunOption
             for (int r : st.lost) sup.postLost(r, "lost during start-up");
         }
         RenderOne one = [&](const FrameParams& p, const render::FrameContext& fc,
-                            const std::atomic<bool>* cancel, render::Framebuffer& fb,
-                            FrameRecord& rec, std::vector<int>& ranks) -> Result<bool> {
-            auto end = sup.renderFrameCancellable(
-                p, fc.numTiles(), [&](int i) { return fc.tile(i); }, fb, rec, cancel);
-            if (!end) return end.error();
-            ranks = sup.liveWorkers();
-            return *end == SupervisorCore::FrameEnd::kComplete;
+                            render::Framebuffer& fb, FrameRecord& rec) -> Status {
+            return sup.renderFrame(p, fc.numTiles(), [&](int i) { return fc.tile(i); }, fb, rec);
         };
-        auto sum = frameLoop(o, v, size - 1, one, onFrame);
+        std::optional<TimestepChange> tsc;  // per-frame timesteps of a procedural volume
+        if (procedural && o.volume.gen) {
+            tsc.emplace(TimestepChange::Setup{*o.volume.gen, v.mc, o.dsm, size, o.startTimeout,
+                                              [&](int w, net::MessageType t,
+                                                  std::span<const std::byte> b) {
+                                                  return comm.send(w, t, b);
+                                              }});
+            tsChange.store(&*tsc);
+            v.switchTimestep = [&](int t) -> Status {
+                auto level = tsc->run(t, sup.liveWorkers());
+                if (!level) return level.error();
+                v.timestep = t;
+                return finishGrid(v, std::move(*level));
+            };
+        }
+        auto sum = replay(o, v, one, onFrame);
+        tsChange.store(nullptr);
         for (int w : sup.liveWorkers()) (void)comm.send(w, msg::kShutdown, std::span<const std::byte>());
         core.store(nullptr);
         comm.stop();
@@ -647,12 +611,39 @@ Result<RunSummary> runCluster(const net::ClusterConfig& cluster, const RunOption
         comm.stop();
         return fail("reporting ready: ", s.message());
     }
+    // A timestep change between frames (timestep_change.h), run on this thread.
+    TimestepFollower::Steps tsSteps;
+    tsSteps.waitIdle = [&] { return (*wc)->waitIdle(o.startTimeout); };
+    tsSteps.regenerate = [&](int t) -> Result<std::vector<volume::MinMax>> {
+        auto src = reloadAtTimestep(*v.source, t, storeRef);
+        if (!src) return src.error();
+        v.source = std::move(*src);
+        v.timestep = t;
+        return ownedFinestLevel(v.layout(), v.mc, storeRef, rank);
+    };
+    tsSteps.install = [&](std::vector<volume::MinMax> level) -> Status {
+        VMDSM_TRY(finishGrid(v, std::move(level)));
+        (*wc)->setView(viewOf(v));
+        return {};
+    };
+    tsSteps.sendToSupervisor = [&](net::MessageType t, std::span<const std::byte> b) {
+        return comm.send(0, t, b);
+    };
     // Serve and render until the supervisor says stop (or is gone).
-    std::string endReason;
+    std::string endReason, tsError;
     {
         std::unique_lock lk(st.mu);
         while (!st.shutdown && !st.supervisorLost) {
             st.cv.wait_for(lk, std::chrono::milliseconds(5));
+            if (tsFollow.pending()) {
+                lk.unlock();
+                Status ts = tsFollow.run(tsSteps, o.startTimeout);
+                lk.lock();
+                if (!ts) {
+                    tsError = ts.message();
+                    break;
+                }
+            }
             if (o.dieRank == rank && (*wc)->counters().tiles >= uint64_t(o.dieAfterTiles)) {
                 std::fprintf(stderr, "vmdsm worker %d: dying on purpose (test hook)\n", rank);
                 std::fflush(stderr);
@@ -673,6 +664,7 @@ Result<RunSummary> runCluster(const net::ClusterConfig& cluster, const RunOption
     store->reset();
     comm.stop();
     if (!endReason.empty()) return fail("worker ", rank, ": lost the supervisor (", endReason, ")");
+    if (!tsError.empty()) return fail("worker ", rank, ": ", tsError);
     RunSummary sum;
     return sum;
 }

@@ -2,9 +2,7 @@
 // (bodies little-endian, packed by Writer/Reader below; every decode checks every length):
 //
 //   kFrame      rank 0 -> workers  the frame's parameters (camera, isovalue, timestep, image and
-//                                  task geometry, schedule, optionally the look of an interactive
-//                                  frame (mode, effects, diagnostic view, lights), the live
-//                                  workers for static tasks).
+//                                  task geometry, schedule, the live workers for static tasks).
 //                                  Broadcast once per frame before any task of it.
 //   kAssign     rank 0 -> worker   frame id, n, n task numbers (dynamic schedule, and tasks of a
 //                                  lost worker re-issued under either schedule).
@@ -19,6 +17,12 @@
 //   kFullMc     rank 0 -> workers  the merged finest level (n MinMax pairs)
 //   kShutdown   rank 0 -> workers  the session is over: stop and exit 0.
 //
+// The timestep-change phase between two frames (procedural volumes, cluster/timestep_change.h):
+//   kTimestep      rank 0 -> workers  phase id, the new timestep: regenerate, drop cached data
+//   kTimestepMc    worker -> rank 0   phase id, timestep, the new partial finest level (MinMax[])
+//   kTimestepGrid  rank 0 -> workers  phase id, the merged finest level (MinMax[])
+//   kTimestepDone  worker -> rank 0   phase id, timestep, "" (grid rebuilt) or why not (text)
+//
 // Types are kTypeBase.. (300..); the DSM's NetTransport uses 200.. on the same Communicator.
 // Pure functions and value types; thread-safe.
 #pragma once
@@ -26,7 +30,6 @@
 #include <bit>
 #include <cstdint>
 #include <cstring>
-#include <optional>
 #include <span>
 #include <string>
 #include <type_traits>
@@ -34,7 +37,6 @@
 
 #include "net/communicator.h"
 #include "render/camera.h"
-#include "render/frame_spec.h"
 #include "render/framebuffer.h"
 #include "volume/result.h"
 
@@ -49,6 +51,10 @@ inline constexpr net::MessageType kReady = kTypeBase + 3;
 inline constexpr net::MessageType kPartialMc = kTypeBase + 4;
 inline constexpr net::MessageType kFullMc = kTypeBase + 5;
 inline constexpr net::MessageType kShutdown = kTypeBase + 6;
+inline constexpr net::MessageType kTimestep = kTypeBase + 7;
+inline constexpr net::MessageType kTimestepMc = kTypeBase + 8;
+inline constexpr net::MessageType kTimestepGrid = kTypeBase + 9;
+inline constexpr net::MessageType kTimestepDone = kTypeBase + 10;
 }  // namespace msg
 
 // How result pixels travel: RGB floats (what an image needs), or the whole render::Pixel
@@ -57,16 +63,6 @@ enum class PixelFormat : uint8_t { kRgbF = 0, kFull = 1 };
 size_t bytesPerPixel(PixelFormat f);
 void packPixel(PixelFormat f, const render::Pixel& p, std::byte* out);
 void unpackPixel(PixelFormat f, const std::byte* in, render::Pixel& p);
-
-// What an interactive frame (the viewer) changes beyond camera, isovalue and image size; a frame
-// without it renders with the run's base FrameSpec as it is (sessions).
-inline constexpr uint32_t kMaxFrameLights = 8;
-struct FrameLook {
-    uint8_t mode = 0;                   // render::Mode
-    uint32_t effects = 0;               // render::effect bits (surface effects; kMip comes from mode)
-    uint8_t view = 0;                   // render::View (the diagnostic views)
-    std::vector<render::Light> lights;  // empty: the base's lights; at most kMaxFrameLights
-};
 
 struct FrameParams {
     uint64_t frame = 0;  // sequence number of the rendering (unique per run)
@@ -77,7 +73,6 @@ struct FrameParams {
     uint32_t width = 512, height = 512, tileSize = 16, tilesPerTask = 4;
     uint8_t schedule = 0;  // Schedule
     PixelFormat pixels = PixelFormat::kRgbF;
-    std::optional<FrameLook> look;  // interactive frames only
     std::vector<int32_t> workers;  // live workers (static schedule: task t -> workers[t mod n])
 };
 
@@ -187,7 +182,19 @@ inline constexpr uint32_t kMaxMcBody = 768u << 20;
 // rank only sends.
 struct Handlers {
     net::Handler frame, assign, result, ready, partialMc, fullMc, shutdown;
+    net::Handler timestep, timestepMc, timestepGrid, timestepDone;
 };
+
+// The timestep phase's bodies: a header (phase id, timestep) and a payload (MinMax pairs for
+// kTimestepMc/kTimestepGrid, text for kTimestepDone, nothing for kTimestep).
+struct TimestepMsg {
+    uint64_t phase = 0;
+    int32_t timestep = 0;
+    std::span<const std::byte> payload;  // a view of the body
+};
+std::vector<std::byte> encodeTimestepMsg(uint64_t phase, int32_t timestep,
+                                         std::span<const std::byte> payload = {});
+Result<TimestepMsg> decodeTimestepMsg(std::span<const std::byte> body);
 Status registerTypes(net::Communicator& comm, const Handlers& h);
 
 }  // namespace vmdsm::cluster

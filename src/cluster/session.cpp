@@ -193,14 +193,15 @@ Result<Session> resolveSession(const std::string& spec, const SessionVolume& v) 
 
 nlohmann::json frameToJson(const SessionFrame& f) {
     auto vec = [](const Vec3& v) { return nlohmann::json::array({v.x, v.y, v.z}); };
-    return {{"frame", f.index},
-            {"camera",
-             {{"eye", vec(f.camera.eye)},
-              {"target", vec(f.camera.target)},
-              {"up", vec(f.camera.up)},
-              {"fovy", f.camera.fovDeg}}},
-            {"isovalue", f.isovalue},
-            {"timestep", f.timestep}};
+    nlohmann::json j = {{"frame", f.index},
+                        {"camera",
+                         {{"eye", vec(f.camera.eye)},
+                          {"target", vec(f.camera.target)},
+                          {"up", vec(f.camera.up)},
+                          {"fovy", f.camera.fovDeg}}},
+                        {"isovalue", f.isovalue}};
+    if (f.timestep >= 0) j["timestep"] = f.timestep;  // none: the run's
+    return j;
 }
 
 std::string toJsonLines(const Session& s) {

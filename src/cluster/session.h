@@ -7,9 +7,9 @@
 // or one JSON document: an array of such objects, or {"frames": [ ... ]}. The camera is in world
 // space (voxel (x, y, z) at (x·sx, y·sy, z·sz)), as in the viewer's ViewState; other keys of a
 // viewer's recording ("mode", "effects", "width", "seq", "t", …) are accepted and ignored, so the
-// viewer's recordings replay as they are. A missing "timestep" keeps the previous frame's (0 at
-// first); "isovalue" and "camera" are required in the first frame and default to the previous
-// frame's after that. Errors name the file, the line and the field.
+// viewer's recordings replay as they are. A missing "timestep" keeps the previous frame's (the
+// run's own, kRunTimestep, at first); "isovalue" and "camera" are required in the first frame
+// and default to the previous frame's after that. Errors name the file, the line and the field.
 //
 // builtin:fig9 reproduces the shape of the paper's session over any volume (560 frames): the
 // whole volume in view; the isovalue changes suddenly at frame 44 and gradually over 95–107;
@@ -32,10 +32,13 @@
 
 namespace vmdsm::cluster {
 
+// A frame's timestep when neither it nor an earlier frame gave one: the run's (--timestep).
+inline constexpr int kRunTimestep = -1;
+
 struct SessionFrame {
     render::CameraSpec camera;
     double isovalue = 0;
-    int timestep = 0;
+    int timestep = kRunTimestep;  // a procedural volume switches to it (timestep_change.h)
     int index = 0;  // frame number in the recording
 };
 

@@ -1,5 +1,8 @@
 #include "cluster/worker.h"
 
+#include <chrono>
+#include <thread>
+
 namespace vmdsm::cluster {
 
 render::FrameSpec frameSpecFor(const render::FrameSpec& base, const FrameParams& p) {
@@ -10,12 +13,6 @@ render::FrameSpec frameSpecFor(const render::FrameSpec& base, const FrameParams&
     s.tileSize = int(p.tileSize);
     if (s.surfaces.empty()) s.surfaces.push_back({});
     s.surfaces[0].isovalue = p.isovalue;
-    if (p.look) {  // an interactive frame (the viewer): its mode, effects, view and lights
-        s.mode = render::Mode(p.look->mode);
-        s.effects = p.look->effects;
-        s.view = render::View(p.look->view);
-        if (!p.look->lights.empty()) s.lights = p.look->lights;
-    }
     return s;
 }
 
@@ -35,7 +32,12 @@ void WorkerCore::stop() { tasks_.stop(); }
 Status WorkerCore::onFrame(std::span<const std::byte> body) {
     auto p = decodeFrame(body);
     if (!p) return p.error();
-    auto ctx = render::FrameContext::create(frameSpecFor(setup_.base, *p), setup_.view);
+    render::VolumeView view;
+    {
+        std::lock_guard lk(frameMu_);
+        view = setup_.view;
+    }
+    auto ctx = render::FrameContext::create(frameSpecFor(setup_.base, *p), view);
     if (!ctx) return fail("worker ", setup_.rank, ": frame ", p->frame, ": ", ctx.message());
     auto frame = std::make_shared<WorkerFrame>(WorkerFrame{std::move(*p), std::move(*ctx)});
     {
@@ -86,6 +88,7 @@ void WorkerCore::submitTasks(const std::shared_ptr<const WorkerFrame>& frame,
         }
         work->pixels.resize(pixels * bpp);
         work->context = frame;
+        tasksSubmitted_.fetch_add(1, std::memory_order_acq_rel);
         tasks_.submit(std::move(work));
     }
 }
@@ -117,6 +120,25 @@ void WorkerCore::finish(const std::shared_ptr<TaskWork>& task) {
         net::ConstBuffer(task->pixels.data(), task->pixels.size()),
     };
     (void)send_(parts);  // a lost supervisor is noticed by the peer-lost callback
+    tasksFinished_.fetch_add(1, std::memory_order_acq_rel);
+}
+
+Status WorkerCore::waitIdle(std::chrono::milliseconds timeout) const {
+    const auto deadline = std::chrono::steady_clock::now() + timeout;
+    while (tasksFinished_.load(std::memory_order_acquire) <
+           tasksSubmitted_.load(std::memory_order_acquire)) {
+        if (std::chrono::steady_clock::now() > deadline)
+            return fail("worker ", setup_.rank, ": ",
+                        tasksSubmitted_.load() - tasksFinished_.load(),
+                        " task(s) still rendering after ", timeout.count(), " ms");
+        std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    }
+    return {};
+}
+
+void WorkerCore::setView(const render::VolumeView& view) {
+    std::lock_guard lk(frameMu_);
+    setup_.view = view;
 }
 
 }  // namespace vmdsm::cluster

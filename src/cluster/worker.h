@@ -18,6 +18,7 @@
 #pragma once
 
 #include <atomic>
+#include <chrono>
 #include <functional>
 #include <memory>
 #include <mutex>
@@ -68,6 +69,13 @@ public:
     Status onAssign(std::span<const std::byte> body);
     void stop();
 
+    // Between frames (the timestep change, cluster/timestep_change.h): waits until every task
+    // submitted so far has been rendered and sent (a cancelled frame leaves tasks running), or
+    // fails after `timeout`; then a new render view (the grid rebuilt in place, its value range)
+    // for the frames after it.
+    Status waitIdle(std::chrono::milliseconds timeout) const;
+    void setView(const render::VolumeView& view);
+
     WorkerCounters counters() const;
     std::string lastError() const { return tasks_.lastError(); }
     int rank() const { return setup_.rank; }
@@ -86,9 +94,10 @@ private:
     DsmCounters dsm_;
     SendResult send_;
     TaskManager tasks_;
-    std::mutex frameMu_;  // guards frame_
+    std::mutex frameMu_;  // guards frame_, setup_.view
     std::shared_ptr<const WorkerFrame> frame_;
     std::atomic<uint64_t> tiles_{0}, cells_{0};
+    std::atomic<uint64_t> tasksSubmitted_{0}, tasksFinished_{0};
 };
 
 // ---- implementation of the template part ------------------------------------------------------

@@ -223,6 +223,7 @@ struct Communicator::Impl {
     PeerLostCallback peerLost;
     bool joined = false;
     int rank = 0, size = 1;
+    std::vector<int> joinMissing;  // after a failed join: the ranks still waited for
 
     // Connections: fixed after join(); indexes are stable and objects live until destruction.
     std::vector<std::unique_ptr<Connection>> conns;
@@ -556,16 +557,48 @@ Status Communicator::Impl::join(const ClusterConfig& cfg) {
         }
     } joinAcceptor{acceptor, acceptorQuit};
 
+    std::vector<PeerEntry> entries(static_cast<size_t>(size));
+    bool haveTable = false;  // entries filled (rank 0: registrations; others: the peer table)
+    // Under acc.mu: who has not connected yet, "rank 2 (at host:port)" each, and who has.
+    auto describeMissing = [&]() -> std::string {
+        joinMissing.clear();
+        std::string missing, connected;
+        for (int p = 0; p < size; ++p) {
+            if (p == rank) continue;
+            bool in;
+            if (rank == 0 && !haveTable) {
+                in = acc.registered[size_t(p)].has_value();
+            } else {
+                // Lower ranks we connected to ourselves; higher ranks connect to us (mesh) and
+                // every peer opens its channels to us.
+                in = p < rank || bool(acc.mesh[size_t(p)]);
+                if (in && haveTable) in = acc.channels[size_t(p)].size() >= entries[size_t(p)].channels;
+            }
+            std::string addr;
+            if (rank == 0 && !haveTable) {
+                if (acc.registered[size_t(p)])
+                    addr = HostPort{acc.registered[size_t(p)]->host, acc.registered[size_t(p)]->port}
+                               .toString();
+            } else if (haveTable) {
+                addr = HostPort{entries[size_t(p)].host, entries[size_t(p)].port}.toString();
+            }
+            std::string& list = in ? connected : missing;
+            list += (list.empty() ? "" : ", ") + std::string("rank ") + std::to_string(p) +
+                    (addr.empty() ? "" : " at " + addr);
+            if (!in) joinMissing.push_back(p);
+        }
+        return "; not connected: " + (missing.empty() ? std::string("none") : missing) +
+               "; connected: " + (connected.empty() ? std::string("none") : connected);
+    };
     auto waitAcceptor = [&](auto pred) -> Status {
         std::unique_lock lk(acc.mu);
         if (!acc.cv.wait_until(lk, deadline, [&] { return acc.failed || pred(); }))
             return fail("rank ", rank, ": timed out after ", opt.joinTimeout.count(),
-                        " ms waiting for the other ranks to connect");
-        if (acc.failed && !pred()) return fail("rank ", rank, ": ", acc.error);
+                        " ms waiting for the other ranks to connect", describeMissing());
+        if (acc.failed && !pred()) return fail("rank ", rank, ": ", acc.error, describeMissing());
         return {};
     };
 
-    std::vector<PeerEntry> entries(static_cast<size_t>(size));
     HostPort coordinator;
     Fd meshTo0;
     if (rank == 0) {
@@ -573,6 +606,7 @@ Status Communicator::Impl::join(const ClusterConfig& cfg) {
             return s;
         entries[0] = self;
         for (int p = 1; p < size; ++p) entries[size_t(p)] = *acc.registered[size_t(p)];
+        haveTable = true;
         std::vector<std::byte> tableBody(4);
         for (int i = 0; i < 4; ++i) tableBody[size_t(i)] = std::byte(uint32_t(size) >> (8 * i));
         for (const auto& e : entries) appendEntry(tableBody, e);
@@ -660,6 +694,7 @@ Status Communicator::Impl::join(const ClusterConfig& cfg) {
             if (p != rank) expected += entries[size_t(p)].channels;
         std::lock_guard lk(acc.mu);
         acc.expected = expected;
+        haveTable = true;
         acc.cv.notify_all();
     }
 
@@ -1829,7 +1864,10 @@ Status Communicator::registerType(MessageType type, std::string_view name, uint3
 
 void Communicator::onPeerLost(PeerLostCallback callback) { impl_->peerLost = std::move(callback); }
 
+std::vector<int> Communicator::unjoinedPeers() const { return impl_->joinMissing; }
+
 Status Communicator::join(const ClusterConfig& cluster) {
+    impl_->joinMissing.clear();
     Status s = impl_->join(cluster);
     if (!s) {
         // Leave the object destructible and inert.

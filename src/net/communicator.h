@@ -201,8 +201,14 @@ public:
     void onPeerLost(PeerLostCallback callback);
 
     // Connects and authenticates the mesh and the direct channels, then starts the loop.
-    // Blocks until all peers are connected or options.joinTimeout passes.
+    // Blocks until all peers are connected or options.joinTimeout passes. A join that times out
+    // waiting for peers names them: "…; not connected: rank 2; connected: rank 1 at host:port"
+    // (addresses as far as this rank knows them: rank 0 learns a peer's from its registration,
+    // the others from the peer table).
     Status join(const ClusterConfig& cluster);
+    // After join() failed: the ranks this rank was still waiting for (empty otherwise, and
+    // empty when the failure was not a wait for peers, e.g. a bad secret or no rank 0).
+    std::vector<int> unjoinedPeers() const;
 
     // ---- after join(), from any thread ----
 

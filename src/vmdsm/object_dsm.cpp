@@ -317,6 +317,30 @@ void ObjectDsm::resetStats() {
     missLatency_.reset();
 }
 
+Status ObjectDsm::reload(const BrickSource& source) {
+    const volume::BrickLayout& l = source.layout();
+    if (l.bytesPerBrick() != brickBytes_ || l.numBricks() != layout_.numBricks())
+        return fail("object DSM reload on rank ", rank_, ": ", source.describe(),
+                    " has another layout than the volume");
+    for (uint64_t i = 0; i < numSets_ * setStride_; ++i) {
+        const uint64_t w = words_[i].load(std::memory_order_acquire);
+        if ((w & kCountMask) != 0 || (w & kLoading))
+            return fail("object DSM reload on rank ", rank_, ": a cache slot is ",
+                        (w & kLoading) ? "loading" : "pinned", "; reload only between frames");
+    }
+    clearCache();
+    const std::vector<uint64_t> owned = owners_.ownedBricks(rank_);
+    if (!owned.empty()) {
+        Status filled = fillBricksParallel(source, owned, resident_, true, config_.fillThreads);
+        if (!filled.ok()) {
+            recordFailure("refilling the resident set from " + filled.message());
+            return status();
+        }
+    }
+    source_ = &source;
+    return {};
+}
+
 void ObjectDsm::clearCache() {
     for (uint64_t i = 0; i < numSets_ * setStride_; ++i) words_[i].store(0, std::memory_order_release);
 }

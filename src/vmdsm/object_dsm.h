@@ -142,6 +142,12 @@ public:
     void resetStats();
     // Empties the cache (no pins may be held): benchmarks and tests.
     void clearCache();
+    // A new version of the volume (the next timestep of a procedural source): invalidates every
+    // cache slot, refills the resident set from `source` and makes it the source from now on
+    // (resident fills and the fallback). `source` must have this layout and outlive the DSM or
+    // the next reload. Between frames only: a slot still pinned or loading is refused with an
+    // error and nothing is changed; peers must not fetch from this rank until it returns.
+    Status reload(const BrickSource& source);
 
 private:
     static constexpr int kTagShift = 20;

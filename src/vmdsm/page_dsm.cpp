@@ -384,6 +384,42 @@ void PageDsm::evictAll() {
     fifoHead_ = 0;
 }
 
+Status PageDsm::reload(const BrickSource& source) {
+    const volume::BrickLayout& l = source.layout();
+    if (l.totalBytes() != bytes_ || l.bytesPerBrick() != layout_.bytesPerBrick() ||
+        l.numBricks() != layout_.numBricks())
+        return fail("page DSM reload on rank ", rank_, ": ", source.describe(),
+                    " has another layout than the volume (", l.numBricks(), " bricks of ",
+                    l.bytesPerBrick(), " bytes, not ", layout_.numBricks(), " of ",
+                    layout_.bytesPerBrick(), ")");
+    for (uint64_t u = 0; u < numUnits_; ++u) {
+        const uint8_t s = state_[u].load(std::memory_order_acquire);
+        if (s == kFetching || s == kEvicting)
+            return fail("page DSM reload on rank ", rank_, ": unit ", u, " (brick ",
+                        u / unitsPerBrick_, ") is being ", s == kFetching ? "fetched" : "evicted",
+                        "; reload only between frames");
+    }
+    evictAll();
+    const bool minor = config_.resolve == PageDsmConfig::Resolve::kContinue;
+    const std::vector<uint64_t> owned = owners_.ownedBricks(rank_);
+    if (!owned.empty()) {
+        // Copy mode: the registered view is read-only; open it for the refill (owned pages are
+        // present, so the writes never fault) and close it again. Memfd mode: the alias.
+        if (!minor && ::mprotect(base_, bytes_, PROT_READ | PROT_WRITE) != 0)
+            return fail("page DSM reload on rank ", rank_, ": mprotect: ", std::strerror(errno));
+        Status filled = fillBricksParallel(source, owned, minor ? alias_ : base_, false,
+                                           config_.fillThreads);
+        if (!minor && ::mprotect(base_, bytes_, PROT_READ) != 0 && filled.ok())
+            filled = fail("mprotect: ", std::strerror(errno));
+        if (!filled.ok()) {
+            recordFailure(numUnits_, "refilling the owned bricks from " + filled.message());
+            return status();
+        }
+    }
+    source_ = &source;
+    return {};
+}
+
 bool PageDsm::isResident(uint64_t offset) const {
     if (offset >= bytes_) return false;
     const uint8_t s = state_[offset / config_.unitBytes].load(std::memory_order_acquire);

@@ -110,6 +110,16 @@ public:
     void resetStats();
     // Drops every remote unit now (benchmarks and tests: the next touches fault again).
     void evictAll();
+    // A new version of the volume (the next timestep of a procedural source): drops every
+    // remote unit (MADV_DONTNEED, or a hole punch in the memfd mode: the next touch faults and
+    // fetches the owner's new bytes), refills the owned bricks from `source` and makes it the
+    // source from now on (owned fills and the fallback). `source` must have this layout and
+    // outlive the DSM or the next reload. Between frames only: no thread may be reading data()
+    // and no fault may be in flight (a unit being fetched or evicted is refused with an error
+    // and nothing is changed). Peers must not fetch from this rank until it returns (the
+    // cluster's timestep change is a phase of its own, cluster/timestep_change.h). A failure
+    // while refilling leaves the owned bricks partly refilled: status() reports it too.
+    Status reload(const BrickSource& source);
     // True when the unit holding byte `offset` is present locally (owned or cached).
     bool isResident(uint64_t offset) const;
 

@@ -15,6 +15,13 @@ Result<std::unique_ptr<ProceduralBrickSource>> ProceduralBrickSource::create(
         std::shared_ptr<const volume::ProceduralVolume>(std::move(v.value())));
 }
 
+Result<std::unique_ptr<ProceduralBrickSource>> ProceduralBrickSource::atTimestep(
+    int timestep) const {
+    volume::GenSpec spec = volume_->spec();
+    spec.timestep = timestep;
+    return create(spec);
+}
+
 const volume::BrickLayout& ProceduralBrickSource::layout() const { return volume_->layout(); }
 
 Status ProceduralBrickSource::fillBrick(uint64_t b, void* dst) const {

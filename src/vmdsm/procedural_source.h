@@ -26,6 +26,8 @@ public:
     std::string describe() const override;
     bool anyNodeCanFill() const override { return true; }
     const volume::ProceduralVolume& volume() const { return *volume_; }
+    // The same volume at another timestep (rm; other kinds have one: the same bytes).
+    Result<std::unique_ptr<ProceduralBrickSource>> atTimestep(int timestep) const;
 
 private:
     std::shared_ptr<const volume::ProceduralVolume> volume_;

@@ -58,6 +58,21 @@ Result<std::unique_ptr<ReplicatedStore>> ReplicatedStore::create(const BrickSour
     return s;
 }
 
+Status ReplicatedStore::reload(const BrickSource& source, unsigned fillThreads) {
+    if (source.layout().totalBytes() != bytes_ ||
+        source.layout().numBricks() != layout_.numBricks())
+        return fail("replicated store reload: ", source.describe(),
+                    " has another layout than the volume");
+    if (::mprotect(data_, bytes_, PROT_READ | PROT_WRITE) != 0)
+        return fail("replicated store reload: mprotect: ", std::strerror(errno));
+    std::vector<uint64_t> all(layout_.numBricks());
+    std::iota(all.begin(), all.end(), uint64_t(0));
+    Status st = fillBricksParallel(source, all, data_, false, fillThreads);
+    (void)::mprotect(data_, bytes_, PROT_READ);
+    if (!st.ok()) return fail("replicated store reload: filling from ", st.message());
+    return {};
+}
+
 ReplicatedStore::~ReplicatedStore() {
     if (data_) ::munmap(data_, bytes_);
 }

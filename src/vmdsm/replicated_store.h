@@ -2,7 +2,7 @@
 // cluster mode for volumes that fit). Filled once at start from a BrickSource, in parallel;
 // read through volume::PointerAccess over data().
 //
-// Immutable after create(); data() is safe from any thread.
+// Immutable after create() but for reload(); data() is safe from any thread.
 #pragma once
 
 #include <cstdint>
@@ -24,6 +24,9 @@ public:
     const uint8_t* data() const { return data_; }
     uint64_t bytes() const { return bytes_; }
     const volume::BrickLayout& layout() const { return layout_; }
+    // Refills every brick from `source` (a new timestep; same layout). Between frames only: no
+    // thread may be reading data() meanwhile.
+    Status reload(const BrickSource& source, unsigned fillThreads = 0);
 
 private:
     ReplicatedStore(volume::BrickLayout layout) : layout_(std::move(layout)) {}

@@ -43,6 +43,13 @@ const uint8_t* VolumeStore::data() const {
     return nullptr;
 }
 
+Status VolumeStore::reload(const BrickSource& source) {
+    if (page_) return page_->reload(source);
+    if (object_) return object_->reload(source);
+    if (replicated_) return replicated_->reload(source);
+    return fail("volume store: nothing to reload");
+}
+
 Status VolumeStore::status() const {
     if (page_) return page_->status();
     if (object_) return object_->status();

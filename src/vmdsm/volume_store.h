@@ -61,6 +61,15 @@ public:
     ReplicatedStore* replicated() const { return replicated_.get(); }
 
     Status status() const;
+    // A new version of the volume in every mode (the next timestep of a procedural source,
+    // same layout): page DSM drops every remote unit and refills the owned bricks, object DSM
+    // invalidates every cache slot and refills the resident set, replicated refills everything
+    // (PageDsm/ObjectDsm/ReplicatedStore::reload); `source` is the store's source from then on
+    // and must outlive it or the next reload. Between frames only: no render thread may be
+    // reading or holding a pin and no fetch may be in flight, on this rank or any peer that
+    // could ask it (the cluster's timestep change is a phase between frames,
+    // cluster/timestep_change.h).
+    Status reload(const BrickSource& source);
     // One line for logs; and the same figures as JSON (per-frame statistics).
     std::string statsSummary() const;
     nlohmann::json statsJson() const;

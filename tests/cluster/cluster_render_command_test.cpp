@@ -1,0 +1,349 @@
+// The real `vmdsm` program over a loopback cluster, issue 6:
+//   item 2  `vmdsm render SCENE` launched as a cluster (vmdsm launch, mpirun, a host file) writes
+//           the same image as the one-process render of the scene, in every DSM mode, and only
+//           rank 0 writes it;
+//   item 1  a session whose frames change the timestep of a procedural volume mid-session renders
+//           each frame exactly as a one-process run of that timestep's volume (page and object
+//           DSM, and one process), and the CSV's timestep column follows the frames;
+//   item 6  a rank that never starts is named with its host-file address; Ctrl-C leaves no
+//           process, no shared-memory file and no temporary file behind.
+// Images are compared as EXR (float RGB), exactly.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <filesystem>
+#include <fstream>
+#include <future>
+#include <set>
+#include <string>
+#include <vector>
+
+#include "render/image_io.h"
+#include "run_program.h"
+
+namespace {
+
+namespace fs = std::filesystem;
+using vmdsm::testing::freeLoopbackPort;
+using vmdsm::testing::ProgramResult;
+using vmdsm::testing::readText;
+using vmdsm::testing::runProgram;
+
+class ClusterCommand : public ::testing::Test {
+protected:
+    void SetUp() override {
+        exe_ = vmdsm::testing::vmdsmProgram();
+        if (exe_.empty()) GTEST_SKIP() << "the vmdsm program is not built next to the tests";
+        dir_ = fs::temp_directory_path() /
+               ("vmdsm-cmd-test-" + std::to_string(getpid()) + "-" +
+                ::testing::UnitTest::GetInstance()->current_test_info()->name());
+        fs::remove_all(dir_);
+        fs::create_directories(dir_);
+    }
+    void TearDown() override {
+        if (!dir_.empty()) fs::remove_all(dir_);
+    }
+
+    ProgramResult run(std::vector<std::string> args, const std::string& log, int seconds = 120) {
+        return runProgram(args, std::chrono::seconds(seconds), (dir_ / (log + ".log")).string());
+    }
+    std::vector<std::string> launch(int nodes, std::vector<std::string> cmd,
+                                    bool keepGoing = false) {
+        std::vector<std::string> a{exe_, "launch", "--nodes", std::to_string(nodes), "--timeout",
+                                   "100"};
+        if (keepGoing) a.push_back("--keep-going");
+        a.push_back("--");
+        // The launcher starts this program itself: the subcommand and its arguments only.
+        a.insert(a.end(), cmd.begin() + (!cmd.empty() && cmd[0] == exe_ ? 1 : 0), cmd.end());
+        return a;
+    }
+    std::string secret() {
+        const fs::path p = dir_ / "secret";
+        std::ofstream(p) << "0123456789abcdef0123456789abcdef";
+        fs::permissions(p, fs::perms::owner_read | fs::perms::owner_write,
+                        fs::perm_options::replace);
+        return p.string();
+    }
+    // A small bricked RM-like dataset and a scene over it (shadows and Phong on, so the effects
+    // travel too).
+    std::string makeScene() {
+        auto g = run({exe_, "gen", "rm", "--size", "48", "--timestep", "200", "-o",
+                      (dir_ / "vol.vmdsm").string(), "--quiet"},
+                     "gen");
+        EXPECT_EQ(g.status, 0) << g.output;
+        const fs::path scene = dir_ / "scene.json";
+        std::ofstream(scene) << R"({"dataset": "vol.vmdsm", "isovalue": 128,
+            "camera": {"eye": [130, -60, 95], "up": [0, 0, 1], "fov": 38},
+            "image": {"width": 64, "height": 48, "tile": 8},
+            "effects": ["lambertian", "phong", "shadows"]})";
+        return scene.string();
+    }
+    vmdsm::render::Image image(const fs::path& p) {
+        auto img = vmdsm::render::readImage(p.string());
+        EXPECT_TRUE(img) << p << ": " << img.message();
+        return img ? std::move(*img) : vmdsm::render::Image{};
+    }
+    static size_t lit(const vmdsm::render::Image& img) {
+        size_t n = 0;
+        for (float v : img.data) n += v > 0.2f;
+        return n;
+    }
+    static size_t count(const std::string& s, const std::string& what) {
+        size_t n = 0;
+        for (size_t p = s.find(what); p != std::string::npos; p = s.find(what, p + 1)) ++n;
+        return n;
+    }
+
+    std::string exe_;
+    fs::path dir_;
+};
+
+// ---- item 2: vmdsm render over a cluster ------------------------------------------------------
+
+TEST_F(ClusterCommand, RenderOverLaunchEqualsTheOneProcessImageInEveryMode) {
+    const std::string scene = makeScene();
+    auto ref = run({exe_, "render", scene, "-o", (dir_ / "ref.exr").string(), "--threads", "2"},
+                   "ref");
+    ASSERT_EQ(ref.status, 0) << ref.output;
+    const auto refImg = image(dir_ / "ref.exr");
+    ASSERT_GT(lit(refImg), 200u) << "the reference shows no surface";
+    const std::vector<std::vector<std::string>> modes = {
+        {"--dsm", "page", "--cache-bytes", "64k"},
+        {"--dsm", "object", "--access", "many", "--cache-bytes", "128k", "--threads", "1"},
+        {"--dsm", "replicated", "--schedule", "static"},
+    };
+    for (const auto& m : modes) {
+        const std::string name = m[1];
+        std::vector<std::string> cmd{exe_, "render", scene, "-o", (dir_ / (name + ".exr")).string(),
+                                     "--quiet"};
+        cmd.insert(cmd.end(), m.begin(), m.end());
+        auto r = run(launch(3, cmd), name);
+        ASSERT_EQ(r.status, 0) << name << ":\n" << r.output;
+        // Rank 0 alone writes (the workers print nothing of the kind).
+        EXPECT_EQ(count(r.output, "wrote "), 1u) << r.output;
+        EXPECT_NE(r.output.find("(rank 0 of 3)"), std::string::npos) << r.output;
+        const auto img = image(dir_ / (name + ".exr"));
+        ASSERT_EQ(img.data.size(), refImg.data.size()) << name;
+        EXPECT_TRUE(img.data == refImg.data) << name << ": differs from the one-process render";
+    }
+}
+
+TEST_F(ClusterCommand, RenderOverAHostFileEqualsTheOneProcessImage) {
+    const std::string scene = makeScene();
+    auto ref = run({exe_, "render", scene, "-o", (dir_ / "ref.exr").string()}, "ref");
+    ASSERT_EQ(ref.status, 0) << ref.output;
+    const fs::path hosts = dir_ / "hosts";
+    {
+        std::ofstream h(hosts);
+        for (int r = 0; r < 3; ++r) h << "127.0.0.1:" << freeLoopbackPort() << "\n";
+    }
+    const std::string sec = secret();
+    std::vector<std::future<ProgramResult>> ranks;
+    for (int r = 0; r < 3; ++r)
+        ranks.push_back(std::async(std::launch::async, [&, r] {
+            return run({exe_, "render", scene, "-o", (dir_ / "hostfile.exr").string(), "--dsm",
+                        "page", "--cache-bytes", "64k", "--hostfile", hosts.string(), "--rank",
+                        std::to_string(r), "--secret-file", sec, "--quiet", "--start-timeout",
+                        "30"},
+                       "rank" + std::to_string(r), 90);
+        }));
+    std::vector<ProgramResult> out;
+    for (auto& f : ranks) out.push_back(f.get());
+    for (int r = 0; r < 3; ++r) ASSERT_EQ(out[size_t(r)].status, 0) << "rank " << r << ":\n" << out[size_t(r)].output;
+    EXPECT_EQ(count(out[0].output, "wrote "), 1u) << out[0].output;
+    EXPECT_EQ(count(out[1].output + out[2].output, "wrote "), 0u);
+    EXPECT_TRUE(image(dir_ / "hostfile.exr").data == image(dir_ / "ref.exr").data);
+}
+
+TEST_F(ClusterCommand, RenderOverMpirunEqualsTheOneProcessImage) {
+    // mpirun refuses root unless told; --oversubscribe: more ranks than cores.
+    auto probe = run({"mpirun", "--allow-run-as-root", "--oversubscribe", "-np", "2", "true"},
+                     "probe", 60);
+    if (probe.status != 0)
+        GTEST_SKIP() << "mpirun does not run here (exit " << probe.status << "): " << probe.output;
+    const std::string scene = makeScene();
+    auto ref = run({exe_, "render", scene, "-o", (dir_ / "ref.exr").string()}, "ref");
+    ASSERT_EQ(ref.status, 0) << ref.output;
+    const fs::path rendezvous = dir_ / "rank0-address";
+    auto r = run({"mpirun", "--allow-run-as-root", "--oversubscribe", "-np", "3", exe_, "render",
+                  scene, "-o", (dir_ / "mpi.exr").string(), "--dsm", "object", "--cache-bytes",
+                  "128k", "--rendezvous", rendezvous.string(), "--secret-file", secret(),
+                  "--quiet"},
+                 "mpirun");
+    ASSERT_EQ(r.status, 0) << r.output;
+    EXPECT_EQ(count(r.output, "wrote "), 1u) << r.output;
+    EXPECT_NE(r.output.find("(rank 0 of 3)"), std::string::npos) << r.output;
+    EXPECT_TRUE(image(dir_ / "mpi.exr").data == image(dir_ / "ref.exr").data);
+    EXPECT_FALSE(fs::exists(rendezvous)) << "the rendezvous file was left behind";
+}
+
+// ---- item 1: the timestep per frame --------------------------------------------------------------
+
+TEST_F(ClusterCommand, TimestepChangesMidSessionRenderEachFrameAsItsOwnVolume) {
+    const std::string camera =
+        R"("camera": {"eye": [150, -95, 110], "target": [31.5, 31.5, 31.5], "up": [0, 0, 1], "fovy": 38}, "isovalue": 120)";
+    {
+        std::ofstream s(dir_ / "steps.jsonl");
+        for (int t : {0, 270, 0}) s << "{" << camera << ", \"timestep\": " << t << "}\n";
+        std::ofstream(dir_ / "one.jsonl") << "{" << camera << "}\n";  // the run's --timestep
+    }
+    auto session = [&](const std::string& name, const std::string& file, std::vector<std::string> extra) {
+        std::vector<std::string> a{exe_, "session", "--gen", "rm", "--cube", "64", "--session",
+                                   (dir_ / file).string(), "--width", "64", "--height", "48",
+                                   "--tile", "8", "--frame-format", "exr", "--quiet", "--frames",
+                                   (dir_ / name).string(), "--csv", (dir_ / (name + ".csv")).string()};
+        a.insert(a.end(), extra.begin(), extra.end());
+        return a;
+    };
+    // References: one process, one volume per timestep, no switching involved.
+    for (int t : {0, 270}) {
+        auto r = run(session("ref" + std::to_string(t), "one.jsonl",
+                             {"--timestep", std::to_string(t), "--dsm", "replicated"}),
+                     "ref" + std::to_string(t));
+        ASSERT_EQ(r.status, 0) << r.output;
+    }
+    const auto ref0 = image(dir_ / "ref0" / "frame_0000.exr");
+    const auto ref270 = image(dir_ / "ref270" / "frame_0000.exr");
+    ASSERT_GT(lit(ref0), 100u);
+    ASSERT_GT(lit(ref270), 100u);
+    ASSERT_FALSE(ref0.data == ref270.data) << "timesteps 0 and 270 look the same";
+    struct Config {
+        std::string name;
+        int nodes;
+        std::vector<std::string> args;
+    };
+    for (const Config& c : std::vector<Config>{
+             {"page", 3, {"--dsm", "page", "--cache-bytes", "64k", "--timestep", "200"}},
+             {"object", 3, {"--dsm", "object", "--access", "many", "--cache-bytes", "128k"}},
+             {"local", 1, {"--dsm", "page", "--cache-bytes", "64k"}},
+             // Rank 2 dies in frame 0: the timestep changes run without it (the supervisor
+             // covers its bricks' macrocells, the others regenerate its bricks on a fault).
+             {"killed", 4, {"--dsm", "page", "--cache-bytes", "64k", "--tiles-per-task", "1",
+                            "--test-die-rank", "2", "--test-die-after-tiles", "5",
+                            "--fetch-timeout-ms", "3000"}}}) {
+        std::vector<std::string> cmd = session(c.name, "steps.jsonl", c.args);
+        auto r = run(c.nodes > 1 ? launch(c.nodes, cmd, c.name == "killed") : cmd, c.name);
+        ASSERT_EQ(r.status, 0) << c.name << ":\n" << r.output;
+        EXPECT_EQ(r.output.find("note: the session asks"), std::string::npos) << r.output;
+        if (c.name == "killed") {
+            EXPECT_NE(r.output.find("lost worker rank 2"), std::string::npos) << r.output;
+        }
+        const std::vector<const vmdsm::render::Image*> want{&ref0, &ref270, &ref0};
+        for (int i = 0; i < 3; ++i) {
+            char f[32];
+            std::snprintf(f, sizeof f, "frame_%04d.exr", i);
+            EXPECT_TRUE(image(dir_ / c.name / f).data == want[size_t(i)]->data)
+                << c.name << " frame " << i << " is not the one-process image of its timestep";
+        }
+        // The CSV's timestep column follows the frames.
+        std::istringstream csv(readText(dir_ / (c.name + ".csv")));
+        std::string line;
+        std::getline(csv, line);
+        std::vector<std::string> cols;
+        for (size_t p = 0, q; p <= line.size(); p = q + 1) {
+            q = std::min(line.find(',', p), line.size());
+            cols.push_back(line.substr(p, q - p));
+        }
+        const size_t tcol = size_t(std::find(cols.begin(), cols.end(), "timestep") - cols.begin());
+        ASSERT_LT(tcol, cols.size()) << line;
+        std::vector<std::string> steps;
+        while (std::getline(csv, line)) {
+            std::vector<std::string> v;
+            for (size_t p = 0, q; p <= line.size(); p = q + 1) {
+                q = std::min(line.find(',', p), line.size());
+                v.push_back(line.substr(p, q - p));
+            }
+            if (v.size() > tcol) steps.push_back(v[tcol]);
+        }
+        EXPECT_EQ(steps, (std::vector<std::string>{"0", "270", "0"})) << c.name;
+    }
+}
+
+TEST_F(ClusterCommand, ADatasetFileKeepsItsOneTimestepAndSaysSo) {
+    makeScene();
+    std::ofstream(dir_ / "s.jsonl")
+        << R"({"camera": {"eye": [130, -60, 95], "target": [23.5, 23.5, 23.5]}, "isovalue": 128, "timestep": 5})"
+        << "\n";
+    auto r = run(launch(2, {exe_, "session", "--volume", (dir_ / "vol.vmdsm").string(),
+                            "--session", (dir_ / "s.jsonl").string(), "--width", "32",
+                            "--height", "32", "--dsm", "replicated"}),
+                 "file");
+    ASSERT_EQ(r.status, 0) << r.output;
+    EXPECT_NE(r.output.find("note: the session asks for timestep 5"), std::string::npos)
+        << r.output;
+}
+
+// ---- item 6: start-up and Ctrl-C ---------------------------------------------------------------
+
+TEST_F(ClusterCommand, ARankThatNeverStartsIsNamedWithItsAddress) {
+    const int p0 = freeLoopbackPort(), p1 = freeLoopbackPort(), p2 = freeLoopbackPort();
+    const fs::path hosts = dir_ / "hosts";
+    std::ofstream(hosts) << "127.0.0.1:" << p0 << "\n127.0.0.1:" << p1 << "\n127.0.0.1:" << p2
+                         << "\n";
+    const std::string sec = secret();
+    auto rank = [&](int r) {
+        return std::async(std::launch::async, [&, r] {
+            return run({exe_, "session", "--gen", "rm", "--cube", "32", "--hostfile",
+                        hosts.string(), "--rank", std::to_string(r), "--secret-file", sec,
+                        "--start-timeout", "4", "--quiet"},
+                       "rank" + std::to_string(r), 60);
+        });
+    };
+    auto r0 = rank(0), r1 = rank(1);  // rank 2 never starts
+    const ProgramResult a = r0.get(), b = r1.get();
+    EXPECT_NE(a.status, 0) << a.output;
+    const std::string want = "never heard from rank 2 (127.0.0.1:" + std::to_string(p2) +
+                             " in the host file)";
+    EXPECT_NE(a.output.find(want), std::string::npos) << a.output;
+    EXPECT_NE(a.output.find("connected: rank 1 at 127.0.0.1:" + std::to_string(p1)),
+              std::string::npos)
+        << a.output;
+    EXPECT_EQ(a.output.find("never heard from rank 1"), std::string::npos) << a.output;
+    EXPECT_NE(b.status, 0) << b.output;
+}
+
+TEST_F(ClusterCommand, CtrlCLeavesNoProcessSharedMemoryOrTemporaryFile) {
+    const std::string tag = "ctrlc-files-" + std::to_string(getpid());
+    auto countOurs = [&] {
+        int n = 0;
+        for (const auto& e : fs::directory_iterator("/proc")) {
+            std::ifstream cmd(e.path() / "cmdline");
+            std::string s((std::istreambuf_iterator<char>(cmd)), std::istreambuf_iterator<char>());
+            if (s.find(tag) != std::string::npos) ++n;
+        }
+        return n;
+    };
+    const fs::path frames = dir_ / tag;
+    // Every process of the run gets a temporary directory of its own (TMPDIR): it must be empty
+    // afterwards.
+    const fs::path tmp = dir_ / "tmp";
+    fs::create_directories(tmp);
+    std::vector<std::string> a = launch(3, {exe_, "session", "--gen", "rm", "--cube", "48",
+                                            "--width", "48", "--height", "48", "--dsm", "page",
+                                            "--page-resolve", "continue", "--cache-bytes", "64k",
+                                            "--repeat", "20", "--quiet", "--frames",
+                                            frames.string()});
+    a.insert(a.begin(), {"env", "TMPDIR=" + tmp.string()});
+    auto r = runProgram(a, std::chrono::seconds(60), (dir_ / "ctrlc.log").string(), [&](pid_t pid) {
+        const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(40);
+        while (std::chrono::steady_clock::now() < deadline) {
+            std::error_code ec;
+            if (fs::exists(frames / "frame_0002.png", ec)) break;
+            std::this_thread::sleep_for(std::chrono::milliseconds(20));
+        }
+        kill(pid, SIGINT);
+    });
+    EXPECT_EQ(r.status, 128 + SIGINT) << r.output;
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+    while (countOurs() > 0 && std::chrono::steady_clock::now() < deadline)
+        std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    EXPECT_EQ(countOurs(), 0) << "processes left after Ctrl-C";
+    for (const auto& e : fs::directory_iterator("/dev/shm"))
+        EXPECT_EQ(e.path().string().find("vmdsm"), std::string::npos) << e.path();
+    for (const auto& e : fs::directory_iterator(tmp)) ADD_FAILURE() << "left behind: " << e.path();
+    // Only frames in the frames directory (no temporary names).
+    for (const auto& e : fs::directory_iterator(frames))
+        EXPECT_EQ(e.path().filename().string().rfind("frame_", 0), 0u) << e.path();
+}
+
+}  // namespace
