@@ -17,6 +17,14 @@ namespace fs = std::filesystem;
 fs::path tempDir() {
     fs::path d = fs::temp_directory_path() / ("vmdsm_volume_test_" + std::to_string(::getpid()));
     fs::create_directories(d);
+    // Removed with everything in it when the test program exits.
+    static struct Remover {
+        fs::path p;
+        ~Remover() {
+            std::error_code ec;
+            fs::remove_all(p, ec);
+        }
+    } remover{d};
     return d;
 }
 
