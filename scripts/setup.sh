@@ -19,6 +19,7 @@ PACKAGES=(
   openmpi-bin           # `mpirun` launch tests
   python3 python3-matplotlib  # plots in docs/
   procps psmisc         # ps/pkill used by cluster tests
+  time bc               # /usr/bin/time -v and arithmetic in bench/bricking_bench.sh
   chromium nodejs       # browser test of `vmdsm view` (playwright-core from npm drives /usr/bin/chromium)
 )
 
