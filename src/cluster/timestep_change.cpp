@@ -93,14 +93,12 @@ void TimestepChange::onLost(int peer) {
     cv_.notify_all();
 }
 
-Result<std::vector<volume::MinMax>> TimestepChange::lostWorkersLevel(
-    int timestep, const std::vector<int>& live) const {
-    const std::set<int> alive(live.begin(), live.end());
-    bool anyLost = false;
-    for (int r = 1; r < setup_.size; ++r) anyLost |= !alive.count(r);
+Result<std::vector<volume::MinMax>> TimestepChange::levelOfRanks(int timestep,
+                                                                  const std::set<int>& ranks) const {
     volume::GenSpec g = setup_.gen;
     g.timestep = timestep;
-    if (setup_.dsm.mode == dsm::DsmMode::kReplicated || !anyLost)
+    // Replicated: every worker's level covers the whole volume, nothing to add.
+    if (setup_.dsm.mode == dsm::DsmMode::kReplicated || ranks.empty())
         return emptyFinestLevel(g.dims, setup_.mc);
     auto src = dsm::ProceduralBrickSource::create(g);
     if (!src) return src.error();
@@ -110,24 +108,19 @@ Result<std::vector<volume::MinMax>> TimestepChange::lostWorkersLevel(
                                          setup_.size - 1, 1);
     if (!own) return own.error();
     std::vector<uint8_t> buf(layout.bytesPerBrick());
-    for (int r = 1; r < setup_.size; ++r) {
-        if (alive.count(r)) continue;
+    for (int r : ranks)
         for (uint64_t b : own->ownedBricks(r)) {
             if (Status s = (*src)->fillBrick(b, buf.data()); !s) return s.error();
             accumulateBrick(layout, setup_.mc, b, buf.data(), level);
         }
-    }
     return level;
 }
 
 Result<std::vector<volume::MinMax>> TimestepChange::run(int timestep,
                                                          const std::vector<int>& live) {
     if (live.empty()) return fail("timestep ", timestep, ": no live worker");
-    // What the bricks of workers lost earlier contribute (computed here before anyone is asked).
-    auto lostLevel = lostWorkersLevel(timestep, live);
-    if (!lostLevel) return fail("timestep ", timestep, ": ", lostLevel.message());
     uint64_t phase;
-    std::set<int> participants;
+    std::set<int> participants, gone;  // asked; lost before the phase
     {
         std::lock_guard lk(mu_);
         phase = ++phase_;
@@ -138,7 +131,16 @@ Result<std::vector<volume::MinMax>> TimestepChange::run(int timestep,
         for (int w : live)
             if (!lost_.count(w)) waiting_.insert(w);
         participants = waiting_;
-        merged_ = std::move(*lostLevel);
+        for (int r = 1; r < setup_.size; ++r)
+            if (!participants.count(r)) gone.insert(r);
+    }
+    // What the bricks of workers lost earlier contribute (their owners are gone; the level must
+    // cover them). Computed before anyone is asked.
+    auto goneLevel = levelOfRanks(timestep, gone);
+    if (!goneLevel) return fail("timestep ", timestep, ": ", goneLevel.message());
+    {
+        std::lock_guard lk(mu_);
+        merged_ = std::move(*goneLevel);
     }
     const std::vector<std::byte> ask = encodeTimestepMsg(phase, timestep);
     for (int w : participants)
@@ -166,20 +168,21 @@ Result<std::vector<volume::MinMax>> TimestepChange::run(int timestep,
     // 1. every live worker's partial level.
     VMDSM_TRY(waitAll(participants, sentMc_, "the new macrocells"));
     std::vector<volume::MinMax> merged;
-    std::set<int> senders;
+    std::set<int> senders, silent;
     {
         std::lock_guard lk(mu_);
-        // One lost before sending left a hole in the level: fail rather than render a grid that
-        // skips its cells. (One lost after sending is in `merged` already.)
-        for (int w : participants)
-            if (!sentMc_.count(w))
-                return fail("timestep ", timestep, ": rank ", w,
-                            " was lost before sending its macrocells");
         merged = merged_;
-        for (int w : sentMc_)
-            if (!lost_.count(w)) senders.insert(w);
+        for (int w : participants) {
+            if (!sentMc_.count(w)) silent.insert(w);  // lost before sending
+            else if (!lost_.count(w)) senders.insert(w);
+        }
     }
     if (senders.empty()) return fail("timestep ", timestep, ": every worker was lost");
+    if (!silent.empty()) {  // lost during the phase: cover their bricks here too
+        auto more = levelOfRanks(timestep, silent);
+        if (!more) return fail("timestep ", timestep, ": ", more.message());
+        mergeFinestLevel(merged, *more);
+    }
     // 2. the merged level to each, 3. their acknowledgements.
     const std::vector<std::byte> grid = encodeTimestepMsg(phase, timestep, bytesOf(merged));
     for (int w : senders)

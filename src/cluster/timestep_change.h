@@ -35,8 +35,9 @@
 // still fetch while others reload; its results go nowhere: it is lost.)
 //
 // Failures: a worker that answers with an error, or times out, fails the phase (and the run)
-// naming it; a worker lost during the phase is left out (its bricks are covered by the
-// supervisor as above, and the others' DSMs fill them from their own sources, fallbackToSource).
+// naming it; a worker lost before or during the phase is left out: the supervisor generates its
+// bricks to cover them in the merged level, and the others' DSMs fill them from their own
+// sources when they fault on them (fallbackToSource).
 // A dataset file has one timestep: replay() renders it and notes the request once instead.
 //
 // Threads: the on*() methods from the Communicator's loop thread (they never block); run() and
@@ -105,8 +106,8 @@ public:
     uint64_t phases() const { return phase_; }
 
 private:
-    Result<std::vector<volume::MinMax>> lostWorkersLevel(int timestep,
-                                                         const std::vector<int>& live) const;
+    // The finest level of timestep `timestep` over the bricks `ranks` own (generated here).
+    Result<std::vector<volume::MinMax>> levelOfRanks(int timestep, const std::set<int>& ranks) const;
     Setup setup_;
     std::mutex mu_;
     std::condition_variable cv_;
