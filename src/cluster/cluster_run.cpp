@@ -158,42 +158,97 @@ void fillDsmCounters(const dsm::VolumeStore& store, WorkerCounters& c) {
     }
 }
 
-// The supervisor's (or a single process's) replay of the session.
-using RenderOne = std::function<Status(const FrameParams&, const render::FrameContext&,
-                                       render::Framebuffer&, FrameRecord&)>;
+// The supervisor's (or a single process's) frame loop. renderOne returns true for a complete
+// frame, false for a cancelled one; `ranks` gets the rank of each record.perWorker entry.
+using RenderOne = std::function<Result<bool>(const FrameParams&, const render::FrameContext&,
+                                             const std::atomic<bool>* cancel,
+                                             render::Framebuffer&, FrameRecord&,
+                                             std::vector<int>& ranks)>;
 
-Result<RunSummary> replay(const RunOptions& o, const OpenedVolume& v, const RenderOne& renderOne,
-                          const FrameCallback& onFrame) {
-    SessionVolume sv;
+// A recorded session as a feed: its frames in order, each `repeat` times.
+class SessionFeed final : public FrameFeed {
+public:
+    SessionFeed(Session s, int repeat) : s_(std::move(s)), repeat_(std::max(1, repeat)) {}
+    std::optional<FrameJob> next() override {
+        if (i_ >= s_.frames.size()) return std::nullopt;
+        FrameJob j;
+        j.frame = s_.frames[i_];
+        j.rep = rep_;
+        if (++rep_ == repeat_) {
+            rep_ = 0;
+            ++i_;
+        }
+        return j;
+    }
+    void done(FrameDone&&) override {}
+    const std::string& name() const { return s_.name; }
+
+private:
+    Session s_;
+    int repeat_;
+    size_t i_ = 0;
+    int rep_ = 0;
+};
+
+Result<RunSummary> frameLoop(const RunOptions& o, const OpenedVolume& v, int workers,
+                             const RenderOne& renderOne, const FrameCallback& onFrame) {
+    FeedVolume fv;
+    SessionVolume& sv = fv.volume;
     sv.dims = v.layout().dims();
     sv.spacing = v.spacing;
     sv.valueMin = v.valueMin;
     sv.valueMax = v.valueMax;
     sv.isovalue = v.defaultIso;
     sv.timestep = v.timestep;
+    fv.voxelType = std::string(volume::voxelTypeName(v.layout().voxelType()));
+    fv.workers = workers;
+    fv.dsm = o.dsm.describe();
+    if (v.switchTimestep) fv.timesteps = volume::kMaxTimestep + 1;
     const int runTimestep = v.timestep;  // a frame that gives none (SessionFrame::timestep < 0)
-    if (!o.session) return fail("no session to render");
-    auto session = o.session(sv);
-    if (!session) return session.error();
+    // The frames: the interactive feed if there is one, else the session.
+    std::unique_ptr<SessionFeed> sessionFeed;
+    FrameFeed* feed = o.feed.get();
+    if (!feed) {
+        if (!o.session) return fail("no session to render");
+        auto session = o.session(sv);
+        if (!session) return session.error();
+        sessionFeed = std::make_unique<SessionFeed>(std::move(*session), o.repeat);
+        feed = sessionFeed.get();
+    }
+    const std::string feedName = sessionFeed ? sessionFeed->name() : std::string("interactive");
+    // The feed hears of every way out of here.
+    struct Ender {
+        FrameFeed* f;
+        Status status;
+        ~Ender() { f->ended(status); }
+    } ender{feed, {}};
+    auto failed = [&](Error e) -> Result<RunSummary> {
+        ender.status = e;
+        return e;
+    };
     CsvWriter csv;
     if (!o.csvPath.empty())
-        if (Status s = csv.open(o.csvPath); !s) return s.error();
+        if (Status s = csv.open(o.csvPath); !s) return failed(s.error());
     if (!o.framesDir.empty()) {
         std::error_code ec;
         std::filesystem::create_directories(o.framesDir, ec);
-        if (ec) return fail(o.framesDir, ": cannot create the frames directory: ", ec.message());
+        if (ec)
+            return failed(fail(o.framesDir, ": cannot create the frames directory: ", ec.message()));
     }
+    feed->started(fv);
     render::VolumeView view = viewOf(v);
     RunSummary sum;
     sum.supervisor = true;
     uint64_t seq = 0;
     bool warnedTimestep = false;
     render::Framebuffer fb;
-    for (const SessionFrame& sf : session->frames) {
+    while (std::optional<FrameJob> job = feed->next()) {
+        const SessionFrame& sf = job->frame;
+        const int rep = job->rep;
         const int wantTimestep = sf.timestep < 0 ? runTimestep : sf.timestep;
         if (wantTimestep != v.timestep && v.switchTimestep) {  // a phase between two frames
             if (Status ts = v.switchTimestep(wantTimestep); !ts)
-                return fail("frame ", sf.index, ": ", ts.message());
+                return failed(fail("frame ", sf.index, ": ", ts.message()));
             view = viewOf(v);
         } else if (wantTimestep != v.timestep && !warnedTimestep) {
             say(o.quiet, "vmdsm: %s\n",
@@ -202,45 +257,72 @@ Result<RunSummary> replay(const RunOptions& o, const OpenedVolume& v, const Rend
                     "; a dataset file has one timestep: it is rendered for every frame");
             warnedTimestep = true;
         }
-        for (int rep = 0; rep < std::max(1, o.repeat); ++rep) {
-            FrameParams p;
-            p.frame = ++seq;
-            p.sessionFrame = sf.index;
-            p.camera = sf.camera;
-            p.isovalue = sf.isovalue;
-            p.timestep = v.timestep;  // the timestep rendered
-            p.width = uint32_t(o.base.width);
-            p.height = uint32_t(o.base.height);
-            p.tileSize = uint32_t(o.base.tileSize);
-            auto ctx = render::FrameContext::create(frameSpecFor(o.base, p), view);
-            if (!ctx) return fail(session->name, ": frame ", sf.index, ": ", ctx.message());
-            fb = render::Framebuffer(o.base.width, o.base.height);
-            FrameRecord rec;
-            rec.frame = sf.index;
-            rec.rep = rep;
-            if (Status s = renderOne(p, *ctx, fb, rec); !s)
-                return fail("frame ", sf.index, ": ", s.message());
-            ++sum.frames;
-            sum.seconds += rec.seconds;
-            sum.reissued += rec.reissued;
-            if (!o.csvPath.empty())
-                if (Status s = csv.write(rec); !s) return s.error();
-            const bool lastRep = rep + 1 == std::max(1, o.repeat);
-            if (lastRep && !o.framesDir.empty() && sf.index % std::max(1, o.framesEvery) == 0) {
-                char name[64];
-                std::snprintf(name, sizeof name, "frame_%04d.%s", sf.index, o.framesExt.c_str());
-                if (Status s = render::writeImage(fb, o.framesDir + "/" + name); !s)
-                    return s.error();
-            }
-            if (onFrame) onFrame(sf, rec, fb);
-            if (!o.quiet && (sum.frames % 50 == 0))
-                std::fprintf(stderr, "vmdsm: frame %d (%d rendered), %.3f s, %.2f f/s\n",
-                             sf.index, sum.frames, rec.seconds,
-                             rec.seconds > 0 ? 1 / rec.seconds : 0.0);
+        FrameParams p;
+        p.frame = ++seq;
+        p.sessionFrame = sf.index;
+        p.camera = sf.camera;
+        p.isovalue = sf.isovalue;
+        p.timestep = v.timestep;  // the timestep rendered
+        p.width = job->width ? job->width : uint32_t(o.base.width);
+        p.height = job->height ? job->height : uint32_t(o.base.height);
+        p.tileSize = uint32_t(o.base.tileSize);
+        p.look = job->look;
+        FrameDone done;
+        if (job->cancel && job->cancel->load()) {  // cancelled while waiting: nothing to do
+            done.cancelled = true;
+            feed->done(std::move(done));
+            continue;
+        }
+        auto ctx = render::FrameContext::create(frameSpecFor(o.base, p), view);
+        if (!ctx) {
+            Error e = fail(feedName, ": frame ", sf.index, ": ", ctx.message());
+            if (sessionFeed) return failed(e);
+            done.status = e;  // a view the renderer refuses: the run goes on
+            feed->done(std::move(done));
+            continue;
+        }
+        fb = render::Framebuffer(int(p.width), int(p.height));
+        FrameRecord rec;
+        rec.frame = sf.index;
+        rec.rep = rep;
+        auto complete = renderOne(p, *ctx, job->cancel, fb, rec, done.ranks);
+        if (!complete) {
+            Error e = fail("frame ", sf.index, ": ", complete.message());
+            done.status = e;
+            feed->done(std::move(done));
+            return failed(e);
+        }
+        if (!*complete) {
+            done.cancelled = true;
+            feed->done(std::move(done));
+            continue;
+        }
+        ++sum.frames;
+        sum.seconds += rec.seconds;
+        sum.reissued += rec.reissued;
+        if (!o.csvPath.empty())
+            if (Status s = csv.write(rec); !s) return failed(s.error());
+        const bool lastRep = rep + 1 == std::max(1, o.repeat);
+        if (lastRep && !o.framesDir.empty() && sf.index % std::max(1, o.framesEvery) == 0) {
+            char name[64];
+            std::snprintf(name, sizeof name, "frame_%04d.%s", sf.index, o.framesExt.c_str());
+            if (Status s = render::writeImage(fb, o.framesDir + "/" + name); !s)
+                return failed(s.error());
+        }
+        if (onFrame) onFrame(sf, rec, fb);
+        if (!o.quiet && sessionFeed && (sum.frames % 50 == 0))
+            std::fprintf(stderr, "vmdsm: frame %d (%d rendered), %.3f s, %.2f f/s\n", sf.index,
+                         sum.frames, rec.seconds, rec.seconds > 0 ? 1 / rec.seconds : 0.0);
+        if (!sessionFeed) {
+            done.record = rec;
+            done.threadsPerWorker = o.threads;
+            done.image = std::move(fb);
+            fb = render::Framebuffer();
+            feed->done(std::move(done));
         }
     }
     if (!o.lastFramePath.empty())
-        if (Status s = render::writeImage(fb, o.lastFramePath); !s) return s.error();
+        if (Status s = render::writeImage(fb, o.lastFramePath); !s) return failed(s.error());
     sum.meanFps = sum.seconds > 0 ? sum.frames / sum.seconds : 0;
     return sum;
 }
@@ -269,12 +351,14 @@ Result<RunSummary> runLocal(const RunOptions& o, OpenedVolume& v, const FrameCal
         using T = decltype(tag);
         dsm::visitAccess<T>(**store, [&](auto makeAccess) {
             using A = decltype(makeAccess());
+            // One process: frames are not cancellable (the renderer runs every tile).
             RenderOne one = [&](const FrameParams& fp, const render::FrameContext& fc,
-                                render::Framebuffer& fb, FrameRecord& rec) -> Status {
+                                const std::atomic<bool>*, render::Framebuffer& fb,
+                                FrameRecord& rec, std::vector<int>& ranks) -> Result<bool> {
                 auto st = render::renderFrame<A>(pool, fc, [&](unsigned) { return makeAccess(); },
                                                  fb);
                 if (!st) return st.error();
-                if (Status s = (*store)->status(); !s) return s;
+                if (Status s = (*store)->status(); !s) return s.error();
                 cellsTotal += st->counters.cellsVisited;
                 WorkerCounters now;
                 now.tiles = last.tiles + uint64_t(st->tiles);
@@ -289,8 +373,9 @@ Result<RunSummary> runLocal(const RunOptions& o, OpenedVolume& v, const FrameCal
                 rec.tasks = st->tiles;
                 rec.workers = 1;
                 rec.perWorker = {difference(now, last)};
+                ranks = {0};
                 last = now;
-                return {};
+                return true;
             };
             if (dynamic_cast<const dsm::ProceduralBrickSource*>(v.source.get()))
                 v.switchTimestep = [&](int t) -> Status {
@@ -300,7 +385,7 @@ Result<RunSummary> runLocal(const RunOptions& o, OpenedVolume& v, const FrameCal
                     v.timestep = t;
                     return finishGrid(v, ownedFinestLevel(v.layout(), v.mc, **store, 0));
                 };
-            out = replay(o, v, one, onFrame);
+            out = frameLoop(o, v, 0, one, onFrame);
         });
     });
     pool.stop();
@@ -517,8 +602,13 @@ Result<RunSummary> runCluster(const net::ClusterConfig& cluster, const RunOption
             for (int r : st.lost) sup.postLost(r, "lost during start-up");
         }
         RenderOne one = [&](const FrameParams& p, const render::FrameContext& fc,
-                            render::Framebuffer& fb, FrameRecord& rec) -> Status {
-            return sup.renderFrame(p, fc.numTiles(), [&](int i) { return fc.tile(i); }, fb, rec);
+                            const std::atomic<bool>* cancel, render::Framebuffer& fb,
+                            FrameRecord& rec, std::vector<int>& ranks) -> Result<bool> {
+            auto end = sup.renderFrameCancellable(
+                p, fc.numTiles(), [&](int i) { return fc.tile(i); }, fb, rec, cancel);
+            if (!end) return end.error();
+            ranks = sup.liveWorkers();
+            return *end == SupervisorCore::FrameEnd::kComplete;
         };
         std::optional<TimestepChange> tsc;  // per-frame timesteps of a procedural volume
         if (procedural && o.volume.gen) {
@@ -535,7 +625,7 @@ Result<RunSummary> runCluster(const net::ClusterConfig& cluster, const RunOption
                 return finishGrid(v, std::move(*level));
             };
         }
-        auto sum = replay(o, v, one, onFrame);
+        auto sum = frameLoop(o, v, size - 1, one, onFrame);
         tsChange.store(nullptr);
         for (int w : sup.liveWorkers()) (void)comm.send(w, msg::kShutdown, std::span<const std::byte>());
         core.store(nullptr);

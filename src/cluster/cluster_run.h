@@ -10,7 +10,9 @@
 // named by net::Communicator::join), the workers create their VolumeStore (owned bricks filled
 // from the file or generated), the macrocell grid is read from the file or assembled from the
 // workers' partial levels (macrocell_exchange.h), each worker reports ready; then the supervisor
-// replays the session frame by frame (each frame `repeat` times).
+// replays the session frame by frame (each frame `repeat` times), or, with RunOptions::feed,
+// renders the frames a viewer asks for (interactive.h) until the feed is closed. Both go
+// through the same frame loop.
 //
 // Failure: a worker lost mid-run has its tasks re-issued (SupervisorCore); the bricks it owned
 // are filled by the other workers' DSMs from the file or regenerated (DsmOptions
@@ -23,11 +25,13 @@
 
 #include <chrono>
 #include <functional>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
 
 #include "cluster/frame_stats.h"
+#include "cluster/interactive.h"
 #include "cluster/session.h"
 #include "cluster/supervisor.h"
 #include "net/bootstrap.h"
@@ -52,6 +56,9 @@ struct RunOptions {
     uint32_t tilesPerSubtask = 1;
     // The frames: made once the volume is known (dims, value range, default isovalue).
     std::function<Result<Session>(const SessionVolume&)> session;
+    // Or frames on demand (`vmdsm view`; interactive.h): when set, the supervisor takes its
+    // frames from the feed until it says stop, and `session`/`repeat` are not used.
+    std::shared_ptr<FrameFeed> feed;
     int repeat = 1;                 // render every session frame this many times
     std::string csvPath;            // per-frame statistics ("" = none, "-" = stdout)
     std::string framesDir;          // write frames here ("" = none) ...

@@ -1,6 +1,7 @@
 #include "cluster/protocol.h"
 
 #include <bit>
+#include <cmath>
 
 namespace vmdsm::cluster {
 
@@ -53,6 +54,20 @@ std::vector<std::byte> encodeFrame(const FrameParams& p) {
     w.put(p.tilesPerTask);
     w.put(p.schedule);
     w.put(uint8_t(p.pixels));
+    w.put(uint8_t(p.look ? 1 : 0));
+    if (p.look) {
+        w.put(p.look->mode);
+        w.put(p.look->effects);
+        w.put(p.look->view);
+        w.put(uint32_t(p.look->lights.size()));
+        for (const render::Light& l : p.look->lights) {
+            w.put(uint8_t(l.type));
+            putVec(w, l.direction);
+            putVec(w, l.position);
+            putVec(w, l.color);
+            w.put(l.intensity);
+        }
+    }
     w.put(uint32_t(p.workers.size()));
     for (int32_t r : p.workers) w.put(r);
     return std::move(w.bytes());
@@ -69,9 +84,39 @@ Result<FrameParams> decodeFrame(std::span<const std::byte> body) {
               getVec(r, p.camera.target) && getVec(r, p.camera.up) && r.get(p.camera.fovDeg) &&
               r.get(p.camera.height) && r.get(p.isovalue) && r.get(p.timestep) && r.get(p.width) &&
               r.get(p.height) && r.get(p.tileSize) && r.get(p.tilesPerTask) && r.get(p.schedule) &&
-              r.get(pixels) && r.get(n);
+              r.get(pixels);
     if (!ok) return fail("frame message: truncated");
     if (proj > 1 || pixels > 1 || p.schedule > 1) return fail("frame message: bad enum value");
+    uint8_t hasLook = 0;
+    if (!r.get(hasLook) || hasLook > 1) return fail("frame message: truncated or bad look flag");
+    if (hasLook) {
+        FrameLook look;
+        uint32_t nl = 0;
+        if (!r.get(look.mode) || !r.get(look.effects) || !r.get(look.view) || !r.get(nl))
+            return fail("frame message: truncated look");
+        if (look.mode > uint8_t(render::Mode::kMip) ||
+            look.view > uint8_t(render::View::kTilesBricks) ||
+            (look.effects & ~render::effect::kAllSurface) != 0)
+            return fail("frame message: bad mode, view or effects in the look");
+        if (nl > kMaxFrameLights) return fail("frame message: ", nl, " lights (at most ", kMaxFrameLights, ")");
+        look.lights.resize(nl);
+        for (render::Light& l : look.lights) {
+            uint8_t type = 0;
+            if (!r.get(type) || !getVec(r, l.direction) || !getVec(r, l.position) ||
+                !getVec(r, l.color) || !r.get(l.intensity))
+                return fail("frame message: truncated light");
+            if (type > uint8_t(render::LightType::kPoint)) return fail("frame message: bad light type");
+            l.type = render::LightType(type);
+            auto finite = [](const render::Vec3& v) {
+                return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z);
+            };
+            if (!finite(l.direction) || !finite(l.position) || !finite(l.color) ||
+                !std::isfinite(l.intensity))
+                return fail("frame message: a light with a non-finite value");
+        }
+        p.look = std::move(look);
+    }
+    if (!r.get(n)) return fail("frame message: truncated");
     if (n > 65536 || r.remaining() != size_t(n) * 4) return fail("frame message: bad worker list");
     p.camera.projection = render::Projection(proj);
     p.pixels = PixelFormat(pixels);

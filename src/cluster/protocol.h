@@ -2,7 +2,9 @@
 // (bodies little-endian, packed by Writer/Reader below; every decode checks every length):
 //
 //   kFrame      rank 0 -> workers  the frame's parameters (camera, isovalue, timestep, image and
-//                                  task geometry, schedule, the live workers for static tasks).
+//                                  task geometry, schedule, optionally the look of an interactive
+//                                  frame (mode, effects, diagnostic view, lights), the live
+//                                  workers for static tasks).
 //                                  Broadcast once per frame before any task of it.
 //   kAssign     rank 0 -> worker   frame id, n, n task numbers (dynamic schedule, and tasks of a
 //                                  lost worker re-issued under either schedule).
@@ -30,6 +32,7 @@
 #include <bit>
 #include <cstdint>
 #include <cstring>
+#include <optional>
 #include <span>
 #include <string>
 #include <type_traits>
@@ -37,6 +40,7 @@
 
 #include "net/communicator.h"
 #include "render/camera.h"
+#include "render/frame_spec.h"
 #include "render/framebuffer.h"
 #include "volume/result.h"
 
@@ -64,6 +68,16 @@ size_t bytesPerPixel(PixelFormat f);
 void packPixel(PixelFormat f, const render::Pixel& p, std::byte* out);
 void unpackPixel(PixelFormat f, const std::byte* in, render::Pixel& p);
 
+// What an interactive frame (the viewer) changes beyond camera, isovalue and image size; a frame
+// without it renders with the run's base FrameSpec as it is (sessions).
+inline constexpr uint32_t kMaxFrameLights = 8;
+struct FrameLook {
+    uint8_t mode = 0;                   // render::Mode
+    uint32_t effects = 0;               // render::effect bits (surface effects; kMip comes from mode)
+    uint8_t view = 0;                   // render::View (the diagnostic views)
+    std::vector<render::Light> lights;  // empty: the base's lights; at most kMaxFrameLights
+};
+
 struct FrameParams {
     uint64_t frame = 0;  // sequence number of the rendering (unique per run)
     int32_t sessionFrame = 0;
@@ -73,6 +87,7 @@ struct FrameParams {
     uint32_t width = 512, height = 512, tileSize = 16, tilesPerTask = 4;
     uint8_t schedule = 0;  // Schedule
     PixelFormat pixels = PixelFormat::kRgbF;
+    std::optional<FrameLook> look;  // interactive frames only
     std::vector<int32_t> workers;  // live workers (static schedule: task t -> workers[t mod n])
 };
 

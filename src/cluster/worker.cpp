@@ -13,6 +13,12 @@ render::FrameSpec frameSpecFor(const render::FrameSpec& base, const FrameParams&
     s.tileSize = int(p.tileSize);
     if (s.surfaces.empty()) s.surfaces.push_back({});
     s.surfaces[0].isovalue = p.isovalue;
+    if (p.look) {  // an interactive frame (the viewer): its mode, effects, view and lights
+        s.mode = render::Mode(p.look->mode);
+        s.effects = p.look->effects;
+        s.view = render::View(p.look->view);
+        if (!p.look->lights.empty()) s.lights = p.look->lights;
+    }
     return s;
 }
 
