@@ -14,16 +14,20 @@ Status RenderThreadPool::start(unsigned threads) {
     if (running()) return fail("render pool ", name_, ": already running");
     if (threads < 1 || threads > kMaxThreads)
         return fail("render pool ", name_, ": ", threads, " threads, must be 1..", kMaxThreads);
+    uint64_t firstSeen = 0;
     {
         std::lock_guard<std::mutex> lock(mu_);
         stopping_ = false;
         pending_ = 0;
         job_ = nullptr;
+        // generation_ survives a stop(): new threads must count from here, or a restarted pool's
+        // threads would take the last frame's generation for a new job (with job_ null).
+        firstSeen = generation_;
     }
     threads_.reserve(threads);
     for (unsigned i = 0; i < threads; ++i) {
         try {
-            threads_.emplace_back([this, i] { loop(i); });
+            threads_.emplace_back([this, i, firstSeen] { loop(i, firstSeen); });
         } catch (const std::exception& e) {
             stop();
             return fail("render pool ", name_, ": cannot start thread ", i, ": ", e.what());
@@ -60,8 +64,7 @@ Status RenderThreadPool::runOnAll(const std::function<void(unsigned)>& job) {
     return Status::Ok();
 }
 
-void RenderThreadPool::loop(unsigned index) noexcept {
-    uint64_t seen = 0;
+void RenderThreadPool::loop(unsigned index, uint64_t seen) noexcept {
     std::unique_lock<std::mutex> lock(mu_);
     while (true) {
         wake_.wait(lock, [&] { return stopping_ || generation_ != seen; });

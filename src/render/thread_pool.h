@@ -45,7 +45,8 @@ public:
     Status runOnAll(const std::function<void(unsigned thread)>& job);
 
 private:
-    void loop(unsigned index) noexcept;
+    // `seen`: the generation at start(); the thread runs the jobs of every later one.
+    void loop(unsigned index, uint64_t seen) noexcept;
 
     std::string name_;
     std::vector<std::thread> threads_;
