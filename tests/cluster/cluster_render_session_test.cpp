@@ -21,65 +21,19 @@
 #include <vector>
 
 #include "render/image_io.h"
+#include "run_program.h"
 
-extern char** environ;
 
 namespace {
 
 namespace fs = std::filesystem;
 
-std::string vmdsmPath() {
-    // The test binary is <build>/tests/cluster/cluster_tests; the program is <build>/vmdsm.
-    std::error_code ec;
-    const fs::path self = fs::read_symlink("/proc/self/exe", ec);
-    const fs::path p = self.parent_path().parent_path().parent_path() / "vmdsm";
-    return fs::exists(p) ? p.string() : std::string();
-}
-
-struct RunResult {
-    int status = -1;  // exit code, or 128 + signal
-    std::string output;
-};
-
-// Runs argv with stdout+stderr into a file; kills the process group after `timeout`.
+// The spawn helpers are shared with the other cluster tests (run_program.h).
+using RunResult = vmdsm::testing::ProgramResult;
+std::string vmdsmPath() { return vmdsm::testing::vmdsmProgram(); }
 RunResult run(const std::vector<std::string>& args, std::chrono::seconds timeout,
-              const std::string& logPath, std::function<void(pid_t)> whileRunning = {}) {
-    std::vector<char*> argv;
-    for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
-    argv.push_back(nullptr);
-    posix_spawn_file_actions_t fa;
-    posix_spawn_file_actions_init(&fa);
-    posix_spawn_file_actions_addopen(&fa, 1, logPath.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    posix_spawn_file_actions_adddup2(&fa, 1, 2);
-    posix_spawnattr_t attr;
-    posix_spawnattr_init(&attr);
-    posix_spawnattr_setflags(&attr, POSIX_SPAWN_SETPGROUP);
-    posix_spawnattr_setpgroup(&attr, 0);
-    pid_t pid = -1;
-    RunResult r;
-    if (posix_spawn(&pid, argv[0], &fa, &attr, argv.data(), environ) != 0) return r;
-    posix_spawn_file_actions_destroy(&fa);
-    posix_spawnattr_destroy(&attr);
-    if (whileRunning) whileRunning(pid);
-    const auto deadline = std::chrono::steady_clock::now() + timeout;
-    int st = 0;
-    for (;;) {
-        pid_t w = waitpid(pid, &st, WNOHANG);
-        if (w == pid) break;
-        if (std::chrono::steady_clock::now() > deadline) {
-            kill(-pid, SIGKILL);
-            waitpid(pid, &st, 0);
-            r.output = "TIMEOUT\n";
-            break;
-        }
-        std::this_thread::sleep_for(std::chrono::milliseconds(20));
-    }
-    r.status = WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
-    std::ifstream in(logPath);
-    std::stringstream ss;
-    ss << in.rdbuf();
-    r.output += ss.str();
-    return r;
+              const std::string& logPath, const std::function<void(pid_t)>& whileRunning = {}) {
+    return vmdsm::testing::runProgram(args, timeout, logPath, whileRunning);
 }
 
 class ClusterSession : public ::testing::Test {
