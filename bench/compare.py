@@ -22,6 +22,7 @@ except ImportError:  # a pyenv/venv python without it: use the system's (python3
         _os.execv("/usr/bin/python3", ["/usr/bin/python3"] + _sys.argv)
 
 import argparse
+import atexit
 import csv
 import json
 import os
@@ -41,8 +42,15 @@ p.add_argument("--cache", default=None, help="cache budget per worker (default: 
 p.add_argument("--subsample", type=int, default=8, help="replay every k-th frame of fig9")
 p.add_argument("--table-frames", type=int, default=12, help="frames per table run")
 p.add_argument("--timestep", type=int, default=270)
-p.add_argument("--only", default="", help="comma list: t2,t3,t4,t5,t6,fig,steady,scaling")
+p.add_argument("--only", default="", help="comma list: t2,t3,t4,t5,t6,fig,steady,scaling,targets "
+               "(default: all but targets)")
 p.add_argument("--scaling-nodes", default="1,2,4,8", help="worker counts for the scaling runs")
+p.add_argument("--net", choices=["loopback", "netns"], default="loopback",
+               help="loopback: `vmdsm launch` on this machine's loopback; netns: every rank in its own network "
+                    "namespace, links shaped to --rate (bench/netns_cluster.py; needs root)")
+p.add_argument("--rate", default="1gbit", help="--net netns: each link's rate each way (default 1gbit, the paper's gigabit Ethernet)")
+p.add_argument("--caches", default="2M,4M,8M", help="--only targets: cache budgets per worker to compare")
+p.add_argument("--reps", type=int, default=3, help="--only targets: repetitions (runs interleaved, ratios taken within one repetition)")
 a = p.parse_args()
 
 root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -50,11 +58,12 @@ exe = a.vmdsm or next((c for c in [os.path.join(root, "build/release/vmdsm"),
                                     os.path.join(root, "build/h-cluster/vmdsm")] if os.path.exists(c)), None)
 if not exe:
     sys.exit("compare.py: no vmdsm program; build it (cmake --preset release && cmake --build --preset release)")
+exe = os.path.abspath(exe)
 os.makedirs(a.out, exist_ok=True)
 volume_bytes = a.cube ** 3
 cache = a.cache or str(max(64 * 1024, volume_bytes // 8))
 only = set(x for x in a.only.split(",") if x)
-want = lambda k: not only or k in only
+want = lambda k: k in only if (only or k == "targets") else True
 log = open(os.path.join(a.out, "commands.txt"), "w")
 loads = []  # (run, load average before, after)
 
@@ -65,24 +74,32 @@ def run(name, workers=None, extra=(), frames=None, subsample=None, timestep=None
     nodes = workers + 1 if workers > 0 else 1
     csvp = os.path.join(a.out, name + ".csv")
     sump = os.path.join(a.out, name + ".json")
-    cmd = [exe, "launch", "--nodes", str(nodes), "--timeout", "1800", "--", "session",
+    sub = ["session",
            "--gen", "rm", "--cube", str(a.cube), "--timestep", str(a.timestep if timestep is None else timestep),
            "--width", str(a.size), "--height", str(a.size), "--threads", str(a.threads),
            "--session", session, "--frames-subsample", str(subsample or a.subsample),
            "--repeat", str(repeat), "--csv", csvp, "--summary-json", sump, "--quiet"]
     if frames:
-        cmd += ["--max-frames", str(frames)]
-    cmd += list(extra)
-    shown = " ".join(c if c != exe else "vmdsm" for c in cmd)
+        sub += ["--max-frames", str(frames)]
+    sub += list(extra)
+    if a.net == "netns":
+        shown = f"python3 bench/netns_cluster.py --nodes {nodes} --rate {a.rate} -- " + " ".join(sub)
+    else:
+        shown = f"vmdsm launch --nodes {nodes} --timeout 1800 -- " + " ".join(sub)
     print("+", shown, flush=True)
     log.write(shown + "\n")
     log.flush()
     t0 = time.time()
     load0 = loadavg()
-    r = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    if r.returncode != 0:
-        print(r.stdout[-3000:])
-        raise SystemExit(f"compare.py: run {name} failed ({r.returncode})")
+    if a.net == "netns":
+        status, text = netns_cluster(nodes).run(exe, sub, timeout=1800)
+    else:
+        r = subprocess.run([exe, "launch", "--nodes", str(nodes), "--timeout", "1800", "--"] + sub,
+                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        status, text = r.returncode, r.stdout
+    if status != 0:
+        print(text[-3000:])
+        raise SystemExit(f"compare.py: run {name} failed ({status})")
     rows = list(csv.DictReader(open(csvp)))
     summ = json.load(open(sump))
     summ["wall"] = time.time() - t0
@@ -91,6 +108,21 @@ def run(name, workers=None, extra=(), frames=None, subsample=None, timestep=None
     log.flush()
     loads.append((name, load0, load1))
     return rows, summ
+
+
+_netns = {}  # the emulated cluster of the current size (one at a time: the names are shared)
+
+
+def netns_cluster(nodes):
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    from netns_cluster import NetnsCluster
+    if nodes not in _netns:
+        for c in _netns.values():
+            c.teardown()
+        _netns.clear()
+        _netns[nodes] = NetnsCluster(nodes, a.rate).__enter__()
+        atexit.register(_netns[nodes].teardown)
+    return _netns[nodes]
 
 
 def loadavg():  # the 1, 5 and 15 minute load averages (the machine is shared)
@@ -119,7 +151,9 @@ md.append(f"Volume: procedural rm {a.cube}^3 uint8 ({volume_bytes/2**20:.0f} MiB
           f"{a.workers} workers + 1 supervisor on this machine ({os.cpu_count()} cores); each worker owns "
           f"1/{a.workers} ({volume_bytes/a.workers/2**20:.1f} MiB) plus a cache of {int(cache)/2**20:.2f} MiB "
           f"(budget {(volume_bytes/a.workers+int(cache))/2**20:.1f} MiB < volume); images {a.size}x{a.size}, "
-          f"16x16 tiles, {a.threads} render threads per worker.\n")
+          f"16x16 tiles, {a.threads} render threads per worker; network: "
+          + (f"one network namespace per rank, links shaped to {a.rate} each way (bench/netns_cluster.py)"
+             if a.net == "netns" else "loopback (`vmdsm launch`)") + ".\n")
 
 if want("t2"):
     md.append("\n### Table 2: consolidation (object DSM, direct mapped)\n\n| pattern | accesses/worker/frame | hit rate % | f/s |\n|---|---|---|---|")
@@ -235,6 +269,62 @@ if want("scaling"):
         md.append("\n![scaling](scaling.png)")
     except Exception as e:  # noqa
         md.append(f"\n(plot failed: {e})")
+
+def parse_bytes(t):
+    t = t.strip().upper()
+    mult = {"K": 1 << 10, "M": 1 << 20, "G": 1 << 30}.get(t[-1:], 1)
+    return int(float(t[:-1] if t[-1:] in "KMG" else t) * mult)
+
+
+if want("targets"):
+    # The three ratios of issue 6 item 7, for every cache budget, each ratio taken within one
+    # repetition (its runs back to back), the repetitions interleaved over the budgets so a
+    # slow minute of this shared machine hits every budget alike; medians over repetitions.
+    caches = [parse_bytes(c) for c in a.caches.split(",") if c]
+    per = {c: [] for c in caches}
+    for rep in range(a.reps):
+        order = caches[rep % len(caches):] + caches[:rep % len(caches)]
+        for c in order:
+            cb = str(c)
+            tag = f"targets-r{rep}-c{c >> 10}k"
+            obj = ["--dsm", "object", "--access", "many", "--assoc", "1", "--cache-bytes", cb]
+            pg = ["--dsm", "page", "--cache-bytes", cb]
+            x = {}
+            rows, _ = run(f"{tag}-steady-replicated", extra=REP, repeat=3, subsample=a.subsample * 4)
+            x["steady-replicated"] = fps([r for r in rows if r["rep"] == "2"])
+            rows, _ = run(f"{tag}-steady-page", extra=pg, repeat=3, subsample=a.subsample * 4)
+            last = [r for r in rows if r["rep"] == "2"]
+            x["steady-page"] = fps(last)
+            x["steady-page-faults"] = mean(last, "faults")
+            rows, _ = run(f"{tag}-session-page", extra=pg)
+            x["session-page"] = fps(rows)
+            x["session-page-mb"] = mean(rows, "fetched_bytes") / 1e6
+            rows, _ = run(f"{tag}-session-object", extra=obj)
+            x["session-object"] = fps(rows)
+            x["session-object-mb"] = mean(rows, "fetched_bytes") / 1e6
+            for acc in ["1", "many"]:
+                rows, _ = run(f"{tag}-t2-access-{acc}", extra=["--dsm", "object", "--access", acc, "--assoc", "1",
+                                                               "--cache-bytes", cb], frames=a.table_frames)
+                x[f"t2-{acc}"] = fps(rows)
+            x["c"] = x["steady-page"] / x["steady-replicated"]
+            x["b"] = x["session-page"] / x["session-object"]
+            x["a"] = x["t2-many"] / x["t2-1"]
+            per[c].append(x)
+    results["targets"] = {str(c): v for c, v in per.items()}
+    med = lambda c, k: statistics.median(v[k] for v in per[c])
+    md.append(f"\n### The three targets per cache budget ({a.reps} repetitions, interleaved; medians, "
+              "each ratio within one repetition)\n\n"
+              "| cache / worker | budget / worker | (a) Many / Access 1 (>= 10) | (b) page / object session (>= 2) "
+              "| (c) page / replicated steady (>= 0.9) | session f/s page, object | MB fetched / frame page, object "
+              "| steady f/s page, replicated | steady page faults / frame |\n|---|---|---|---|---|---|---|---|---|")
+    share = volume_bytes / a.workers
+    for c in caches:
+        reps_txt = lambda k: ", ".join(f"{v[k]:.2f}" for v in per[c])
+        md.append(f"| {c / 2**20:.1f} MiB | {(share + c) / 2**20:.1f} MiB | **{med(c,'a'):.2f}** ({reps_txt('a')}) "
+                  f"| **{med(c,'b'):.2f}** ({reps_txt('b')}) | **{med(c,'c'):.2f}** ({reps_txt('c')}) "
+                  f"| {med(c,'session-page'):.2f}, {med(c,'session-object'):.2f} "
+                  f"| {med(c,'session-page-mb'):.2f}, {med(c,'session-object-mb'):.2f} "
+                  f"| {med(c,'steady-page'):.2f}, {med(c,'steady-replicated'):.2f} | {med(c,'steady-page-faults'):.0f} |")
 
 md.append("\n### Headline ratios (this run)\n")
 def ratio(x, y, label, target):

@@ -20,6 +20,7 @@ PACKAGES=(
   python3 python3-matplotlib  # plots in docs/
   procps psmisc         # ps/pkill used by cluster tests
   time bc               # /usr/bin/time -v and arithmetic in bench/bricking_bench.sh
+  iproute2              # ip netns, tc: the emulated gigabit cluster of bench/netns_cluster.py
   chromium nodejs       # browser test of `vmdsm view` (playwright-core from npm drives /usr/bin/chromium)
 )
 
