@@ -26,6 +26,7 @@ import atexit
 import csv
 import json
 import os
+import signal
 import statistics
 import subprocess
 import sys
@@ -59,6 +60,7 @@ exe = a.vmdsm or next((c for c in [os.path.join(root, "build/release/vmdsm"),
 if not exe:
     sys.exit("compare.py: no vmdsm program; build it (cmake --preset release && cmake --build --preset release)")
 exe = os.path.abspath(exe)
+signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))  # so atexit tears an emulated cluster down
 os.makedirs(a.out, exist_ok=True)
 volume_bytes = a.cube ** 3
 cache = a.cache or str(max(64 * 1024, volume_bytes // 8))

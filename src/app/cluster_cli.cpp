@@ -45,7 +45,11 @@ void addClusterRunOptions(CLI::App* cmd, ClusterCliArgs& a) {
 
 void addClusterOnlyOptions(CLI::App* cmd, ClusterCliArgs& a) {
     const char* sg = "Scheduling";
-    cmd->add_option("--schedule", a.schedule, "dynamic | static task assignment")
+    cmd->add_option("--schedule", a.schedule,
+                    "Task assignment: dynamic (in order, a backlog per worker), static (task t to "
+                    "worker t mod W, no assignment messages) or affinity (dynamic, each worker "
+                    "starting on the tiles it rendered last frame, idle ones stealing: "
+                    "frame-to-frame cache coherence)")
         ->capture_default_str()
         ->group(sg);
     cmd->add_option("--tiles-per-task", a.tilesPerTask, "Tiles per task")

@@ -130,6 +130,7 @@ Result<SupervisorCore::FrameEnd> SupervisorCore::renderFrameCancellable(
     }
     TileScheduler sched(setup_.schedule, uint32_t(numTiles), setup_.tilesPerTask, setup_.backlog,
                         live_);
+    sched.setAffinity(affinity_);
     sendAssignments(params.frame, sched.startFrame());
     const uint64_t reissuedBefore = reissuedTotal_;
     std::map<int, WorkerCounters> latest;
@@ -201,6 +202,7 @@ Result<SupervisorCore::FrameEnd> SupervisorCore::renderFrameCancellable(
         sendAssignments(params.frame, sched.next());
     }
     const auto t1 = std::chrono::steady_clock::now();
+    affinity_ = sched.doneBy();  // kAffinity: next frame's home lists (a cancelled frame keeps the last)
     record.seconds = std::chrono::duration<double>(t1 - t0).count();
     record.isovalue = params.isovalue;
     record.timestep = params.timestep;

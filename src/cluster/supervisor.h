@@ -95,6 +95,7 @@ private:
     std::vector<WorkerCounters> last_;  // per rank: the last counters seen
     std::vector<std::string> lostReasons_;
     uint64_t reissuedTotal_ = 0;
+    std::vector<int> affinity_;  // per task: who completed it in the last complete frame
 
     std::mutex mu_;  // guards events_
     std::condition_variable cv_;

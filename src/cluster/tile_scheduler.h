@@ -10,6 +10,14 @@
 //             coherence). The workers derive their own tasks from the frame message: no
 //             assignment message is sent (the paper: "static assignment eliminates all
 //             assignment messages").
+//   kAffinity dynamic, with frame-to-frame coherence: every worker has a home list of tasks,
+//             the tasks it completed in the previous frame (setAffinity), or on a first frame
+//             (or when the workers or the tasks changed) an equal contiguous band of the image.
+//             It takes them in order, `backlog` at a time; a worker whose list is empty steals
+//             from the end of the longest list. It balances the load as dynamic does, while each
+//             worker keeps rendering about the same part of the image, so its cache has to hold
+//             only that part's data (the trade-off of the paper's Table 6, without its load
+//             imbalance). The workers see it as dynamic: every task is assigned by message.
 // A worker that is lost gives its outstanding tasks back; they are handed out dynamically to
 // the live workers (both policies), so a frame always completes while one worker lives.
 //
@@ -27,7 +35,8 @@
 
 namespace vmdsm::cluster {
 
-enum class Schedule : uint8_t { kDynamic, kStatic };
+enum class Schedule : uint8_t { kDynamic, kStatic, kAffinity };
+constexpr uint8_t kLastSchedule = uint8_t(Schedule::kAffinity);
 std::string_view scheduleName(Schedule s);
 Result<Schedule> parseSchedule(std::string_view s);
 
@@ -59,9 +68,17 @@ public:
     uint32_t tilesPerTask() const { return tilesPerTask_; }
     const std::vector<int>& workers() const { return workers_; }  // live, increasing
 
-    // Begins a frame: every task unassigned (dynamic) or owned by its static worker. Returns
-    // the assignments to send now (dynamic: up to `backlog` per worker; static: nothing, the
-    // workers know their tasks).
+    // kAffinity: who completed each task last frame (doneBy() of the previous frame's
+    // scheduler; -1 where unknown). Used by startFrame() when it has one entry per task and
+    // every entry is a live worker; otherwise the home lists are contiguous bands. Before
+    // startFrame().
+    void setAffinity(std::vector<int> lastDoneBy) { prefer_ = std::move(lastDoneBy); }
+    // Per task: the rank whose result completed it this frame, -1 while not done.
+    const std::vector<int>& doneBy() const { return doneBy_; }
+
+    // Begins a frame: every task unassigned (dynamic, affinity) or owned by its static worker.
+    // Returns the assignments to send now (dynamic, affinity: up to `backlog` per worker;
+    // static: nothing, the workers know their tasks).
     std::vector<Assignment> startFrame();
     // Marks `task` done by `worker`. Returns true if it was outstanding (false: a duplicate or a
     // task re-issued meanwhile and already done). Follow with next().
@@ -81,6 +98,8 @@ public:
 
 private:
     int indexOf(int worker) const;
+    bool takeFor(size_t i, uint32_t& task);  // kAffinity: pool, own list, or steal
+    void eraseUnassigned(uint32_t task);
 
     Schedule schedule_;
     uint32_t numTiles_, tilesPerTask_, numTasks_;
@@ -89,7 +108,10 @@ private:
     std::vector<unsigned> outstanding_;   // per workers_ index
     std::vector<int> holder_;             // per task: rank, -1 = pool/done
     std::vector<uint8_t> doneFlag_;       // per task
-    std::deque<uint32_t> pool_;           // unassigned tasks, in order
+    std::deque<uint32_t> pool_;           // unassigned tasks, in order (affinity: a lost worker's)
+    std::vector<std::deque<uint32_t>> home_;  // kAffinity, per workers_ index: unassigned home tasks
+    std::vector<int> prefer_;             // kAffinity: last frame's doneBy
+    std::vector<int> doneBy_;             // per task: the completing rank, -1
     uint32_t done_ = 0;
     uint64_t reissued_ = 0;
 };
