@@ -263,6 +263,7 @@ int runSessionCommand(const ClusterCliArgs& a, const SessionOutputs& out) {
         if (!out.summaryJson.empty()) {
             nlohmann::json j{{"frames", sum->frames},
                              {"seconds", sum->seconds},
+                             {"timestep_s", sum->timestepSeconds},
                              {"mean_fps", sum->meanFps},
                              {"reissued", sum->reissued},
                              {"lost", sum->lost},

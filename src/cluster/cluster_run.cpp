@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <chrono>
 #include <condition_variable>
 #include <cstdio>
 #include <filesystem>
@@ -246,10 +247,14 @@ Result<RunSummary> frameLoop(const RunOptions& o, const OpenedVolume& v, int wor
         const SessionFrame& sf = job->frame;
         const int rep = job->rep;
         const int wantTimestep = sf.timestep < 0 ? runTimestep : sf.timestep;
+        double timestepSeconds = 0;  // the CSV's timestep_s
         if (wantTimestep != v.timestep && v.switchTimestep) {  // a phase between two frames
+            const auto t0 = std::chrono::steady_clock::now();
             if (Status ts = v.switchTimestep(wantTimestep); !ts)
                 return failed(fail("frame ", sf.index, ": ", ts.message()));
             view = viewOf(v);
+            timestepSeconds =
+                std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
         } else if (wantTimestep != v.timestep && !warnedTimestep) {
             say(o.quiet, "vmdsm: %s\n",
                 "note: the session asks for timestep " + std::to_string(wantTimestep) +
@@ -297,8 +302,10 @@ Result<RunSummary> frameLoop(const RunOptions& o, const OpenedVolume& v, int wor
             feed->done(std::move(done));
             continue;
         }
+        rec.timestepSeconds = timestepSeconds;
         ++sum.frames;
         sum.seconds += rec.seconds;
+        sum.timestepSeconds += timestepSeconds;
         sum.reissued += rec.reissued;
         if (!o.csvPath.empty())
             if (Status s = csv.write(rec); !s) return failed(s.error());

@@ -77,6 +77,7 @@ struct RunOptions {
 struct RunSummary {
     int frames = 0;          // frames rendered (repeats included)
     double seconds = 0;      // sum of frame times
+    double timestepSeconds = 0;  // sum of the timestep-change phases (the CSV's timestep_s)
     double meanFps = 0;      // frames / seconds
     uint64_t reissued = 0;   // tasks re-issued after a worker was lost
     std::vector<std::string> lost;  // "rank r: reason"

@@ -65,7 +65,8 @@ FrameSummary summarize(const FrameRecord& r) {
 std::string csvHeader() {
     return "frame,rep,seconds,fps,isovalue,timestep,workers,tiles,tasks,reissued,"
            "accesses_per_worker,accesses_max,hit_rate,miss_us,faults,fetches,fetched_bytes,"
-           "net_bytes,cache_bytes,evictions,fallback_fills,failures,busy_s,imbalance";
+           "net_bytes,cache_bytes,evictions,fallback_fills,failures,busy_s,imbalance,"
+           "timestep_s";
 }
 
 std::string csvRow(const FrameRecord& r) {
@@ -73,7 +74,7 @@ std::string csvRow(const FrameRecord& r) {
     char buf[768];
     std::snprintf(buf, sizeof buf,
                   "%d,%d,%.6f,%.4f,%.4f,%d,%d,%d,%d,%llu,%.1f,%.0f,%.6f,%.2f,%llu,%llu,%llu,%llu,"
-                  "%llu,%llu,%llu,%llu,%.6f,%.3f",
+                  "%llu,%llu,%llu,%llu,%.6f,%.3f,%.6f",
                   r.frame, r.rep, r.seconds, r.seconds > 0 ? 1.0 / r.seconds : 0.0, r.isovalue,
                   r.timestep, r.workers, r.tiles, r.tasks, (unsigned long long)r.reissued,
                   s.accessesPerWorker, s.accessesMax, s.hitRate, s.missUs,
@@ -81,7 +82,7 @@ std::string csvRow(const FrameRecord& r) {
                   (unsigned long long)s.fetchedBytes, (unsigned long long)s.netBytes,
                   (unsigned long long)s.cacheBytes, (unsigned long long)s.evictions,
                   (unsigned long long)s.fallbackFills, (unsigned long long)s.failures,
-                  s.busySeconds, s.imbalance);
+                  s.busySeconds, s.imbalance, r.timestepSeconds);
     return buf;
 }
 

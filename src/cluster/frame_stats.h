@@ -4,7 +4,7 @@
 // Columns (docs/sessions.md): frame, rep, seconds, fps, isovalue, timestep, workers, tiles,
 // tasks, reissued, accesses_per_worker, accesses_max, hit_rate, miss_us, faults, fetches,
 // fetched_bytes, net_bytes, cache_bytes, evictions, fallback_fills, failures, busy_s,
-// imbalance. Definitions:
+// imbalance, timestep_s. Definitions:
 //   accesses  object DSM: acquires (the paper's accesses); page DSM and replicated: cells whose
 //             corners were read through the plain pointer (each a set of ordinary loads)
 //   hit_rate  object DSM: cache hits / (hits + misses), owned bricks excluded (as ObjectDsm);
@@ -15,6 +15,10 @@
 //   net_bytes all bytes the workers received this frame (tiles, tasks, bricks, headers)
 //   cache_bytes  remote data held after the frame, summed over workers
 //   busy_s    render threads' busy time summed over workers; imbalance = max/mean busy per worker
+//   timestep_s  the supervisor's wall-clock seconds in the timestep-change phase before this
+//             frame (timestep_change.h: every worker reloads, the macrocell levels are merged
+//             and installed; one process: its own reload), 0 when the frame kept the
+//             timestep. Not part of `seconds`.
 //
 // Not thread-safe (the supervisor's main thread).
 #pragma once
@@ -38,6 +42,7 @@ struct FrameRecord {
     int tiles = 0;
     int tasks = 0;
     uint64_t reissued = 0;
+    double timestepSeconds = 0;  // the timestep-change phase before this frame (0: none)
     std::vector<WorkerCounters> perWorker;  // this frame's differences, one per live worker
 };
 

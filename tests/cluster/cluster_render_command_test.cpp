@@ -211,16 +211,17 @@ TEST_F(ClusterCommand, TimestepChangesMidSessionRenderEachFrameAsItsOwnVolume) {
         std::string name;
         int nodes;
         std::vector<std::string> args;
+        int startTimestep;  // the run's --timestep (default 270): frame 0 changes from it or not
     };
     for (const Config& c : std::vector<Config>{
-             {"page", 3, {"--dsm", "page", "--cache-bytes", "64k", "--timestep", "200"}},
-             {"object", 3, {"--dsm", "object", "--access", "many", "--cache-bytes", "128k"}},
-             {"local", 1, {"--dsm", "page", "--cache-bytes", "64k"}},
+             {"page", 3, {"--dsm", "page", "--cache-bytes", "64k", "--timestep", "200"}, 200},
+             {"object", 3, {"--dsm", "object", "--access", "many", "--cache-bytes", "128k"}, 270},
+             {"local", 1, {"--dsm", "page", "--cache-bytes", "64k"}, 270},
              // Rank 2 dies in frame 0: the timestep changes run without it (the supervisor
              // covers its bricks' macrocells, the others regenerate its bricks on a fault).
              {"killed", 4, {"--dsm", "page", "--cache-bytes", "64k", "--tiles-per-task", "1",
                             "--test-die-rank", "2", "--test-die-after-tiles", "5",
-                            "--fetch-timeout-ms", "3000"}}}) {
+                            "--fetch-timeout-ms", "3000"}, 270}}) {
         std::vector<std::string> cmd = session(c.name, "steps.jsonl", c.args);
         auto r = run(c.nodes > 1 ? launch(c.nodes, cmd, c.name == "killed") : cmd, c.name);
         ASSERT_EQ(r.status, 0) << c.name << ":\n" << r.output;
@@ -246,7 +247,12 @@ TEST_F(ClusterCommand, TimestepChangesMidSessionRenderEachFrameAsItsOwnVolume) {
         }
         const size_t tcol = size_t(std::find(cols.begin(), cols.end(), "timestep") - cols.begin());
         ASSERT_LT(tcol, cols.size()) << line;
+        // timestep_s: the phase's time, > 0 exactly on the frames whose timestep changed.
+        const size_t scol =
+            size_t(std::find(cols.begin(), cols.end(), "timestep_s") - cols.begin());
+        ASSERT_LT(scol, cols.size()) << line;
         std::vector<std::string> steps;
+        std::vector<double> phase;
         while (std::getline(csv, line)) {
             std::vector<std::string> v;
             for (size_t p = 0, q; p <= line.size(); p = q + 1) {
@@ -254,8 +260,19 @@ TEST_F(ClusterCommand, TimestepChangesMidSessionRenderEachFrameAsItsOwnVolume) {
                 v.push_back(line.substr(p, q - p));
             }
             if (v.size() > tcol) steps.push_back(v[tcol]);
+            if (v.size() > scol) phase.push_back(std::stod(v[scol]));
         }
         EXPECT_EQ(steps, (std::vector<std::string>{"0", "270", "0"})) << c.name;
+        ASSERT_EQ(phase.size(), 3u) << c.name;
+        int previous = c.startTimestep;
+        for (size_t i = 0; i < phase.size() && i < steps.size(); ++i) {
+            const int t = std::stoi(steps[i]);
+            if (t != previous)
+                EXPECT_GT(phase[i], 0.0) << c.name << " frame " << i << " changed timestep";
+            else
+                EXPECT_EQ(phase[i], 0.0) << c.name << " frame " << i << " kept its timestep";
+            previous = t;
+        }
     }
 }
 

@@ -301,8 +301,15 @@ TEST(FrameStats, CsvRowHasEveryColumn) {
     EXPECT_NEAR(s.hitRate, 390.0 / 400.0, 1e-12);
     EXPECT_NEAR(s.missUs, 1.0, 1e-12);
     EXPECT_NEAR(s.imbalance, 0.4 / 0.3, 1e-9);
+    r.timestepSeconds = 0.25;
     auto count = [](const std::string& x) { return std::count(x.begin(), x.end(), ','); };
     EXPECT_EQ(count(csvHeader()), count(csvRow(r)));
+    // timestep_s is the last column (readers by position keep working), and carries the phase.
+    const std::string header = csvHeader(), row = csvRow(r);
+    const std::string tail = ",imbalance,timestep_s";
+    ASSERT_GT(header.size(), tail.size());
+    EXPECT_EQ(header.substr(header.size() - tail.size()), tail);
+    EXPECT_DOUBLE_EQ(std::stod(row.substr(row.rfind(',') + 1)), 0.25);
 }
 
 // ---- macrocells assembled from owners' parts ---------------------------------------------------
