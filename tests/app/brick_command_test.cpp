@@ -26,6 +26,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "command_runner.h"
 #include "volume/bricked_volume.h"
 
 namespace vmdsm::volume {
@@ -33,73 +34,14 @@ namespace {
 
 namespace fs = std::filesystem;
 
-// A fresh directory, removed with everything in it at the end of the test.
-class TempDir {
-public:
-    explicit TempDir(const std::string& tag) {
-        static int n = 0;
-        path_ = fs::temp_directory_path() /
-                ("vmdsm_brick_cmd_" + tag + "_" + std::to_string(::getpid()) + "_" + std::to_string(n++));
-        fs::remove_all(path_);
-        fs::create_directories(path_);
-    }
-    ~TempDir() {
-        std::error_code ec;
-        fs::remove_all(path_, ec);
-    }
-    std::string file(const std::string& name) const { return (path_ / name).string(); }
-    const fs::path& path() const { return path_; }
-    std::vector<std::string> list() const {
-        std::vector<std::string> out;
-        for (auto& e : fs::directory_iterator(path_)) out.push_back(e.path().filename().string());
-        std::sort(out.begin(), out.end());
-        return out;
-    }
-
-private:
-    fs::path path_;
-};
-
-std::string slurp(const std::string& p) {
-    std::ifstream f(p, std::ios::binary);
-    std::stringstream s;
-    s << f.rdbuf();
-    return s.str();
-}
-
-void spit(const std::string& p, const std::string& bytes) {
-    std::ofstream f(p, std::ios::binary | std::ios::trunc);
-    f.write(bytes.data(), std::streamsize(bytes.size()));
-    ASSERT_TRUE(f.good()) << p;
-}
-
-struct RunResult {
-    int status;
-    std::string out, err;
-};
-
-// Runs `vmdsm ARGS` through the shell with stdout and stderr sent to files (not a terminal).
-RunResult vmdsm(const std::string& args) {
-    static TempDir io("io");
-    const std::string out = io.file("stdout"), err = io.file("stderr");
-    const std::string cmd = std::string(VMDSM_BINARY) + " " + args + " >" + out + " 2>" + err;
-    const int rc = std::system(cmd.c_str());
-    return {WIFEXITED(rc) ? WEXITSTATUS(rc) : -1, slurp(out), slurp(err)};
-}
+using namespace apptest;  // command_runner.h
 
 // Runs `vmdsm ARGV...` on a pseudo-terminal; returns the exit status and everything it printed.
 RunResult vmdsmOnTerminal(const std::vector<std::string>& args) {
     int master = -1;
     const pid_t pid = ::forkpty(&master, nullptr, nullptr, nullptr);
     if (pid < 0) return {-2, "", std::string("forkpty: ") + std::strerror(errno)};
-    if (pid == 0) {
-        std::vector<char*> argv;
-        argv.push_back(const_cast<char*>(VMDSM_BINARY));
-        for (const std::string& a : args) argv.push_back(const_cast<char*>(a.c_str()));
-        argv.push_back(nullptr);
-        ::execv(VMDSM_BINARY, argv.data());
-        ::_exit(127);
-    }
+    if (pid == 0) execVmdsm(args);
     std::string out;
     char buf[4096];
     for (;;) {
@@ -142,12 +84,12 @@ std::string rampBytes(uint64_t X, uint64_t Y, uint64_t Z) {
 TEST(BrickCommand, EveryImporterOnTheRealDatasets) {
     const std::string d = datasetsDir();
     REQUIRE_DATASET(d + "/betagal_cryoem_float32/betaGal.mrc");
-    TempDir dir("real");
+    TempDir dir;
     const std::string beta = d + "/betagal_cryoem_float32/betaGal.mrc";
-    spit(dir.file("beta.nhdr"),
+    writeFile(dir.file("beta.nhdr"),
          "NRRD0004\ntype: float\ndimension: 3\nsizes: 100 100 100\nencoding: raw\nendian: little\n"
          "byte skip: 1024\ndata file: " + beta + "\n");
-    spit(dir.file("beta.mhd"),
+    writeFile(dir.file("beta.mhd"),
          "ObjectType = Image\nNDims = 3\nDimSize = 100 100 100\nElementType = MET_FLOAT\n"
          "HeaderSize = 1024\nElementDataFile = " + beta + "\n");
     struct Case {
@@ -172,7 +114,7 @@ TEST(BrickCommand, EveryImporterOnTheRealDatasets) {
             continue;
         }
         const std::string out = dir.file("out.vmdsm");
-        const RunResult r = vmdsm("brick " + c.args + " -o " + out);
+        const RunResult r = runVmdsm("brick " + c.args + " -o " + out);
         ASSERT_EQ(r.status, 0) << r.err;
         EXPECT_NE(r.out.find(out + ": " + c.dims + " " + c.type), std::string::npos) << r.out;
         EXPECT_EQ(r.err.find('\r'), std::string::npos) << "progress bar drawn into a file";
@@ -186,12 +128,12 @@ TEST(BrickCommand, EveryImporterOnTheRealDatasets) {
     ASSERT_TRUE(v.ok());
     EXPECT_NEAR(v->header().valueMin, -0.052969, 1e-6);
     EXPECT_NEAR(v->header().valueMax, 0.196958, 1e-6);
-    EXPECT_EQ(dir.list(), (std::vector<std::string>{"beta.mhd", "beta.nhdr", "out.vmdsm"}));
+    EXPECT_EQ(sortedFiles(dir), (std::vector<std::string>{"beta.mhd", "beta.nhdr", "out.vmdsm"}));
 }
 
 TEST(BrickCommand, ProgressBarOnATerminalOnly) {
-    TempDir dir("tty");
-    spit(dir.file("v.raw"), rampBytes(70, 65, 130));
+    TempDir dir;
+    writeFile(dir.file("v.raw"), rampBytes(70, 65, 130));
     const std::vector<std::string> args = {"brick", dir.file("v.raw"), "--dims", "70", "65", "130",
                                            "--type", "uint8", "-o", dir.file("t.vmdsm")};
     const RunResult t = vmdsmOnTerminal(args);
@@ -207,30 +149,30 @@ TEST(BrickCommand, ProgressBarOnATerminalOnly) {
     ASSERT_EQ(tq.status, 0) << tq.out;
     EXPECT_TRUE(tq.out.empty()) << "--quiet printed: " << tq.out;
 
-    const RunResult p = vmdsm("brick " + dir.file("v.raw") + " --dims 70 65 130 --type uint8 -o " +
+    const RunResult p = runVmdsm("brick " + dir.file("v.raw") + " --dims 70 65 130 --type uint8 -o " +
                               dir.file("p.vmdsm") + " 2>&1 | cat");
     ASSERT_EQ(p.status, 0);
     EXPECT_EQ(p.out.find('\r'), std::string::npos) << p.out;
     EXPECT_EQ(p.out.find('\033'), std::string::npos) << p.out;
     EXPECT_NE(p.out.find("p.vmdsm: 70 x 65 x 130 uint8"), std::string::npos) << p.out;
-    EXPECT_EQ(slurp(dir.file("t.vmdsm")).substr(65536), slurp(dir.file("p.vmdsm")).substr(65536))
+    EXPECT_EQ(readFile(dir.file("t.vmdsm")).substr(65536), readFile(dir.file("p.vmdsm")).substr(65536))
         << "the same input gave different bricks";
 }
 
 TEST(BrickCommand, BadInputFailsClearlyAndLeavesNothing) {
-    TempDir dir("bad");
+    TempDir dir;
     const std::string ramp = rampBytes(20, 30, 40);
-    spit(dir.file("v.raw"), ramp);
-    spit(dir.file("trunc.raw"), ramp.substr(0, ramp.size() - 1));
+    writeFile(dir.file("v.raw"), ramp);
+    writeFile(dir.file("trunc.raw"), ramp.substr(0, ramp.size() - 1));
     const std::string nrrd = "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 20 30 40\nencoding: ";
-    spit(dir.file("bz.nrrd"), nrrd + "bzip2\n\n" + ramp);
-    spit(dir.file("cut.nrrd"), nrrd + "raw\n\n" + ramp.substr(0, 5000));
+    writeFile(dir.file("bz.nrrd"), nrrd + "bzip2\n\n" + ramp);
+    writeFile(dir.file("cut.nrrd"), nrrd + "raw\n\n" + ramp.substr(0, 5000));
     std::vector<float> f(4 * 4 * 4, 1.5f);
     f[1 + 4 * (2 + 4 * 3)] = NAN;
     f[3] = INFINITY;
-    spit(dir.file("nan.raw"), std::string(reinterpret_cast<const char*>(f.data()), f.size() * 4));
-    spit(dir.file("noise.bin"), "this is not a volume file at all\n");
-    const std::vector<std::string> inputs = dir.list();
+    writeFile(dir.file("nan.raw"), std::string(reinterpret_cast<const char*>(f.data()), f.size() * 4));
+    writeFile(dir.file("noise.bin"), "this is not a volume file at all\n");
+    const std::vector<std::string> inputs = sortedFiles(dir);
 
     const std::string o = " -o " + dir.file("out.vmdsm");
     struct Case {
@@ -261,15 +203,15 @@ TEST(BrickCommand, BadInputFailsClearlyAndLeavesNothing) {
     };
     for (const Case& c : cases) {
         SCOPED_TRACE(c.args);
-        const RunResult r = vmdsm(c.args);
+        const RunResult r = runVmdsm(c.args);
         EXPECT_EQ(r.status, 1);
         EXPECT_EQ(r.err.rfind("vmdsm brick: error: ", 0), 0u) << r.err;
         EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << "one line: " << r.err;
         for (const std::string& m : c.message) EXPECT_NE(r.err.find(m), std::string::npos) << r.err;
-        EXPECT_EQ(dir.list(), inputs) << "a failed run left something behind";
+        EXPECT_EQ(sortedFiles(dir), inputs) << "a failed run left something behind";
     }
     // NaN and Inf mapped to a stated value instead.
-    const RunResult m = vmdsm("brick " + dir.file("nan.raw") + " --dims 4 4 4 --type float32 --nan-to -7" + o);
+    const RunResult m = runVmdsm("brick " + dir.file("nan.raw") + " --dims 4 4 4 --type float32 --nan-to -7" + o);
     ASSERT_EQ(m.status, 0) << m.err;
     EXPECT_NE(m.err.find("2 NaN/Inf voxels stored as -7"), std::string::npos) << m.err;
     auto v = BrickedVolume::open(dir.file("out.vmdsm"));
@@ -283,8 +225,8 @@ TEST(BrickCommand, BadInputFailsClearlyAndLeavesNothing) {
 
 TEST(BrickCommand, FullDiskAndReadOnlyOutput) {
     if (::geteuid() != 0) GTEST_SKIP() << "mounting a small tmpfs needs root; not run";
-    TempDir dir("disk");
-    spit(dir.file("v.raw"), rampBytes(100, 100, 100));  // 128^3 bytes of bricks: > 1 MiB
+    TempDir dir;
+    writeFile(dir.file("v.raw"), rampBytes(100, 100, 100));  // 128^3 bytes of bricks: > 1 MiB
     const std::string small = dir.file("small"), ro = dir.file("ro");
     fs::create_directories(small);
     fs::create_directories(ro);
@@ -294,14 +236,14 @@ TEST(BrickCommand, FullDiskAndReadOnlyOutput) {
         std::string p;
         ~Unmount() { ::umount(p.c_str()); }
     } u1{small};
-    const RunResult r = vmdsm("brick " + dir.file("v.raw") + " --dims 100 100 100 --type uint8 -o " +
+    const RunResult r = runVmdsm("brick " + dir.file("v.raw") + " --dims 100 100 100 --type uint8 -o " +
                               small + "/out.vmdsm");
     EXPECT_EQ(r.status, 1);
     EXPECT_NE(r.err.find("out.vmdsm"), std::string::npos) << r.err;
     EXPECT_NE(r.err.find("No space left on device"), std::string::npos) << r.err;
     EXPECT_TRUE(fs::is_empty(small)) << "a run on a full disk left a file";
     // The same from `vmdsm gen`.
-    const RunResult g = vmdsm("gen rm --size 128 --quiet -o " + small + "/rm.vmdsm");
+    const RunResult g = runVmdsm("gen rm --size 128 --quiet -o " + small + "/rm.vmdsm");
     EXPECT_EQ(g.status, 1);
     EXPECT_NE(g.err.find("rm.vmdsm"), std::string::npos) << g.err;
     EXPECT_NE(g.err.find("No space left on device"), std::string::npos) << g.err;
@@ -310,7 +252,7 @@ TEST(BrickCommand, FullDiskAndReadOnlyOutput) {
     if (::mount("tmpfs", ro.c_str(), "tmpfs", MS_RDONLY, "size=1m") != 0)
         GTEST_SKIP() << "cannot mount a read-only tmpfs (" << std::strerror(errno) << ")";
     Unmount u2{ro};
-    const RunResult w = vmdsm("brick " + dir.file("v.raw") + " --dims 100 100 100 --type uint8 -o " +
+    const RunResult w = runVmdsm("brick " + dir.file("v.raw") + " --dims 100 100 100 --type uint8 -o " +
                               ro + "/out.vmdsm");
     EXPECT_EQ(w.status, 1);
     EXPECT_NE(w.err.find("out.vmdsm"), std::string::npos) << w.err;
@@ -325,17 +267,12 @@ int interruptWhenWriting(const std::vector<std::string>& args, const TempDir& di
         const int null = ::open("/dev/null", O_WRONLY);
         ::dup2(null, 1);
         ::dup2(null, 2);
-        std::vector<char*> argv;
-        argv.push_back(const_cast<char*>(VMDSM_BINARY));
-        for (const std::string& a : args) argv.push_back(const_cast<char*>(a.c_str()));
-        argv.push_back(nullptr);
-        ::execv(VMDSM_BINARY, argv.data());
-        ::_exit(127);
+        execVmdsm(args);
     }
     bool seen = false;
     const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(60);
     while (!seen && std::chrono::steady_clock::now() < until) {
-        for (const std::string& f : dir.list()) seen |= f.find(".tmp-") != std::string::npos;
+        for (const std::string& f : sortedFiles(dir)) seen |= f.find(".tmp-") != std::string::npos;
         if (!seen) {
             int st = 0;
             if (::waitpid(pid, &st, WNOHANG) == pid) return -1;
@@ -349,39 +286,29 @@ int interruptWhenWriting(const std::vector<std::string>& args, const TempDir& di
 }
 
 TEST(BrickCommand, InterruptedRunLeavesNothing) {
-    TempDir dir("int");
+    TempDir dir;
     // A sparse 512 MiB input (reads as zeros, takes no disk): several seconds of bricking.
-    {
-        const int fd = ::open(dir.file("big.raw").c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-        ASSERT_GE(fd, 0);
-        ASSERT_EQ(::ftruncate(fd, off_t(512) << 20), 0);
-        ::close(fd);
-    }
+    ASSERT_NO_FATAL_FAILURE(writeSparseFile(dir.file("big.raw"), off_t(512) << 20));
     int st = interruptWhenWriting({"brick", dir.file("big.raw"), "--dims", "1024", "1024", "512",
                                    "--type", "uint8", "--threads", "1", "-o", dir.file("big.vmdsm")},
                                   dir);
     ASSERT_NE(st, -1) << "the run ended before its temporary file was seen";
     EXPECT_TRUE(WIFSIGNALED(st) && WTERMSIG(st) == SIGINT) << "status " << st;
-    EXPECT_EQ(dir.list(), std::vector<std::string>{"big.raw"});
+    EXPECT_EQ(sortedFiles(dir), std::vector<std::string>{"big.raw"});
 
     st = interruptWhenWriting({"gen", "rm", "--size", "512", "--threads", "1", "-o",
                                dir.file("rm.vmdsm")},
                               dir);
     ASSERT_NE(st, -1) << "the run ended before its temporary file was seen";
     EXPECT_TRUE(WIFSIGNALED(st) && WTERMSIG(st) == SIGINT) << "status " << st;
-    EXPECT_EQ(dir.list(), std::vector<std::string>{"big.raw"});
+    EXPECT_EQ(sortedFiles(dir), std::vector<std::string>{"big.raw"});
 }
 
 TEST(BrickCommand, PeakResidentMemoryStaysWithinTheBound) {
     // A sparse 384 MiB input (zeros, no disk) bricked under --memory 256M: the whole process's
     // peak resident size (code and shared libraries, mapped input, macrocells) stays below it.
-    TempDir dir("mem");
-    {
-        const int fd = ::open(dir.file("in.raw").c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-        ASSERT_GE(fd, 0);
-        ASSERT_EQ(::ftruncate(fd, off_t(384) << 20), 0);
-        ::close(fd);
-    }
+    TempDir dir;
+    ASSERT_NO_FATAL_FAILURE(writeSparseFile(dir.file("in.raw"), off_t(384) << 20));
     const uint64_t bound = uint64_t(256) << 20;
     const pid_t pid = ::fork();
     ASSERT_GE(pid, 0);
@@ -407,18 +334,18 @@ TEST(BrickCommand, PeakResidentMemoryStaysWithinTheBound) {
 }
 
 TEST(InfoCommand, PrintsHeaderRangeBricksAndMacrocells) {
-    TempDir dir("info");
-    spit(dir.file("v.raw"), rampBytes(17, 33, 65));
-    ASSERT_EQ(vmdsm("brick " + dir.file("v.raw") + " --dims 17 33 65 --type uint8 --spacing 1 2 3 "
+    TempDir dir;
+    writeFile(dir.file("v.raw"), rampBytes(17, 33, 65));
+    ASSERT_EQ(runVmdsm("brick " + dir.file("v.raw") + " --dims 17 33 65 --type uint8 --spacing 1 2 3 "
                     "--quiet -o " + dir.file("v.vmdsm")).status, 0);
-    const RunResult r = vmdsm("info " + dir.file("v.vmdsm") + " --isovalue 100");
+    const RunResult r = runVmdsm("info " + dir.file("v.vmdsm") + " --isovalue 100");
     ASSERT_EQ(r.status, 0) << r.err;
     for (const char* s : {"dims         17 x 33 x 65  (36465 voxels, uint8)", "spacing      1 2 3",
                           "value range  [0, 250]", "1 x 2 x 3 = 6 level-3 bricks of 32^3 voxels",
                           "padded dims  32 x 64 x 96", "macrocells   3 levels, bottom 8^3 cells",
                           "level 0    2 x 4 x 8", "span isovalue 100", "\"format\":\"raw\""})
         EXPECT_NE(r.out.find(s), std::string::npos) << "missing '" << s << "' in\n" << r.out;
-    const RunResult j = vmdsm("info --json " + dir.file("v.vmdsm"));
+    const RunResult j = runVmdsm("info --json " + dir.file("v.vmdsm"));
     ASSERT_EQ(j.status, 0) << j.err;
     auto h = nlohmann::json::parse(j.out, nullptr, false);
     ASSERT_FALSE(h.is_discarded()) << j.out;
@@ -426,18 +353,18 @@ TEST(InfoCommand, PrintsHeaderRangeBricksAndMacrocells) {
     EXPECT_EQ(h["voxel_type"], "uint8");
 
     // Bad datasets: missing, truncated, an unfinished temporary (no magic yet).
-    const std::string good = slurp(dir.file("v.vmdsm"));
-    spit(dir.file("cut.vmdsm"), good.substr(0, good.size() - 100));
+    const std::string good = readFile(dir.file("v.vmdsm"));
+    writeFile(dir.file("cut.vmdsm"), good.substr(0, good.size() - 100));
     std::string unfinished = good;
     std::memset(unfinished.data(), 0, 16);  // a left-over temporary has no magic yet
-    spit(dir.file("x.vmdsm.tmp-1-0"), unfinished);
+    writeFile(dir.file("x.vmdsm.tmp-1-0"), unfinished);
     struct Case {
         std::string file, message;
     };
     for (const Case& c : {Case{"none.vmdsm", "No such file"}, Case{"cut.vmdsm", "bytes but its header says"},
                           Case{"x.vmdsm.tmp-1-0", "unfinished"}}) {
         SCOPED_TRACE(c.file);
-        const RunResult b = vmdsm("info " + dir.file(c.file));
+        const RunResult b = runVmdsm("info " + dir.file(c.file));
         EXPECT_EQ(b.status, 1);
         EXPECT_EQ(b.err.rfind("vmdsm info: error: " + dir.file(c.file), 0), 0u) << b.err;
         EXPECT_NE(b.err.find(c.message), std::string::npos) << b.err;
@@ -445,18 +372,18 @@ TEST(InfoCommand, PrintsHeaderRangeBricksAndMacrocells) {
 }
 
 TEST(Help, BrickGenAndInfoExplainThemselves) {
-    const RunResult b = vmdsm("brick --help");
+    const RunResult b = runVmdsm("brick --help");
     EXPECT_EQ(b.status, 0);
     for (const char* s : {"--dims", "--type", "--endian", "--skip", "--memory", "--threads", "--nan-to",
                           "--format", "--quiet", "nrrd", "mhd", "nifti", "vtk", "mrc", "Examples",
                           "docs/formats.md", "terminal"})
         EXPECT_NE(b.out.find(s), std::string::npos) << "brick --help lacks '" << s << "'";
-    const RunResult g = vmdsm("gen --help");
+    const RunResult g = runVmdsm("gen --help");
     EXPECT_EQ(g.status, 0);
     for (const char* s : {"--timestep", "--seed", "--dims", "--size", "--type", "--stats", "sphere",
                           "torus", "marschner-lobb", "Examples", "docs/generators.md"})
         EXPECT_NE(g.out.find(s), std::string::npos) << "gen --help lacks '" << s << "'";
-    const RunResult i = vmdsm("info --help");
+    const RunResult i = runVmdsm("info --help");
     EXPECT_EQ(i.status, 0);
     for (const char* s : {"--json", "--isovalue", "Examples", "docs/formats.md"})
         EXPECT_NE(i.out.find(s), std::string::npos) << "info --help lacks '" << s << "'";

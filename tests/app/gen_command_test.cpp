@@ -11,6 +11,7 @@
 #include <sstream>
 #include <string>
 
+#include "command_runner.h"
 #include "volume/bricked_volume.h"
 #include "volume/procedural.h"
 
@@ -19,50 +20,17 @@ namespace {
 
 namespace fs = std::filesystem;
 
-fs::path tempDir() {
-    fs::path d = fs::temp_directory_path() / ("vmdsm_gen_cmd_test_" + std::to_string(::getpid()));
-    fs::create_directories(d);
-    // Removed with everything in it when the test program exits.
-    static struct Remover {
-        fs::path p;
-        ~Remover() {
-            std::error_code ec;
-            fs::remove_all(p, ec);
-        }
-    } remover{d};
-    return d;
-}
+using namespace apptest;  // command_runner.h
 
-struct RunResult {
-    int status;
-    std::string out, err;
-};
-
-// Runs `vmdsm ARGS` with stdout and stderr sent to files (so stderr is not a terminal).
-RunResult vmdsm(const std::string& args) {
-    const fs::path d = tempDir();
-    const std::string out = (d / "stdout").string(), err = (d / "stderr").string();
-    const std::string cmd = std::string(VMDSM_BINARY) + " " + args + " >" + out + " 2>" + err;
-    const int rc = std::system(cmd.c_str());
-    auto slurp = [](const std::string& p) {
-        std::ifstream f(p);
-        std::stringstream s;
-        s << f.rdbuf();
-        return s.str();
-    };
-    return {WIFEXITED(rc) ? WEXITSTATUS(rc) : -1, slurp(out), slurp(err)};
-}
-
-std::string readAll(const std::string& p) {
-    std::ifstream f(p, std::ios::binary);
-    std::stringstream s;
-    s << f.rdbuf();
-    return s.str();
+// The test program's directory, removed with everything in it when the program exits.
+const fs::path& tempDir() {
+    static apptest::TempDir dir;
+    return dir.path();
 }
 
 TEST(GenCommand, WritesAVolumeThatReadsBackWithTheSameVoxels) {
     const std::string path = (tempDir() / "rm.vmdsm").string();
-    const RunResult r = vmdsm("gen rm --dims 40 70 33 --timestep 180 --seed 5 --threads 3 -o " + path);
+    const RunResult r = runVmdsm("gen rm --dims 40 70 33 --timestep 180 --seed 5 --threads 3 -o " + path);
     ASSERT_EQ(r.status, 0) << r.err;
     EXPECT_NE(r.err.find("wrote " + path), std::string::npos) << r.err;
     EXPECT_EQ(r.err.find('\r'), std::string::npos) << "progress bar drawn into a pipe";
@@ -88,10 +56,10 @@ TEST(GenCommand, WritesAVolumeThatReadsBackWithTheSameVoxels) {
     const std::string again = (tempDir() / "again.vmdsm").string();
     const std::string cmd = p["command"].get<std::string>();
     ASSERT_EQ(cmd.rfind("vmdsm gen ", 0), 0u) << cmd;
-    const RunResult r2 = vmdsm(cmd.substr(6) + " --threads 1 --quiet -o " + again);
+    const RunResult r2 = runVmdsm(cmd.substr(6) + " --threads 1 --quiet -o " + again);
     ASSERT_EQ(r2.status, 0) << r2.err;
     EXPECT_TRUE(r2.err.empty()) << r2.err;
-    EXPECT_EQ(readAll(again), readAll(path));
+    EXPECT_EQ(readFile(again), readFile(path));
 }
 
 TEST(GenCommand, EveryKindAndTypeWrites) {
@@ -101,7 +69,7 @@ TEST(GenCommand, EveryKindAndTypeWrites) {
                              "ml --size 41", "marschner-lobb --size 17 --type uint16",
                              "--size 24 --timestep 0 --brick-levels 2 2 2"}) {
         SCOPED_TRACE(args);
-        const RunResult r = vmdsm(std::string("gen ") + args + " --quiet -o " + path);
+        const RunResult r = runVmdsm(std::string("gen ") + args + " --quiet -o " + path);
         ASSERT_EQ(r.status, 0) << r.err;
         auto f = BrickedVolume::open(path);
         ASSERT_TRUE(f.ok()) << f.message();
@@ -112,11 +80,11 @@ TEST(GenCommand, EveryKindAndTypeWrites) {
 }
 
 TEST(GenCommand, StatsWithoutAnOutputFile) {
-    const RunResult r = vmdsm("gen rm --size 64 --timestep 0 --stats");
+    const RunResult r = runVmdsm("gen rm --size 64 --timestep 0 --stats");
     ASSERT_EQ(r.status, 0) << r.err;
     EXPECT_NE(r.out.find("crossing cells"), std::string::npos) << r.out;
     EXPECT_NE(r.out.find("column crossings     1.000"), std::string::npos) << r.out;
-    const RunResult j = vmdsm("gen rm --size 32 --json");
+    const RunResult j = runVmdsm("gen rm --size 32 --json");
     ASSERT_EQ(j.status, 0) << j.err;
     auto parsed = nlohmann::json::parse(j.out, nullptr, false);
     ASSERT_FALSE(parsed.is_discarded()) << j.out;
@@ -147,7 +115,7 @@ TEST(GenCommand, BadFlagsFailClearlyAndLeaveNothing) {
     };
     for (const Case& c : cases) {
         SCOPED_TRACE(c.args);
-        const RunResult r = vmdsm(c.args);
+        const RunResult r = runVmdsm(c.args);
         EXPECT_NE(r.status, 0);
         EXPECT_NE(r.err.find(c.message), std::string::npos) << r.err;
     }

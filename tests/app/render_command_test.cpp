@@ -18,55 +18,14 @@
 #include <string>
 #include <vector>
 
+#include "command_runner.h"
+
 namespace vmdsm {
 namespace {
 
 namespace fs = std::filesystem;
 
-// A fresh directory, removed with everything in it at the end.
-class TempDir {
-public:
-    TempDir() {
-        static int n = 0;
-        path_ = fs::temp_directory_path() /
-                (std::string("vmdsm_render_cmd_") + std::to_string(::getpid()) + "_" + std::to_string(n++));
-        fs::remove_all(path_);
-        fs::create_directories(path_);
-    }
-    ~TempDir() {
-        std::error_code ec;
-        fs::remove_all(path_, ec);
-    }
-    std::string file(const std::string& name) const { return (path_ / name).string(); }
-
-private:
-    fs::path path_;
-};
-
-std::string readAll(const std::string& p) {
-    std::ifstream f(p, std::ios::binary);
-    std::stringstream s;
-    s << f.rdbuf();
-    return s.str();
-}
-
-void writeFile(const std::string& p, const std::string& text) {
-    std::ofstream f(p, std::ios::binary);
-    f << text;
-}
-
-struct RunResult {
-    int status;
-    std::string out, err;
-};
-
-// Runs `vmdsm ARGS` with stdout and stderr sent to files.
-RunResult vmdsm(const TempDir& dir, const std::string& args) {
-    const std::string out = dir.file("stdout"), err = dir.file("stderr");
-    const std::string cmd = std::string(VMDSM_BINARY) + " " + args + " >" + out + " 2>" + err;
-    const int rc = std::system(cmd.c_str());
-    return {WIFEXITED(rc) ? WEXITSTATUS(rc) : -1, readAll(out), readAll(err)};
-}
+using namespace apptest;  // command_runner.h
 
 // The counters vmdsm render prints, one "  name value" per line.
 std::map<std::string, unsigned long long> counters(const std::string& out) {
@@ -110,7 +69,7 @@ class RenderCommand : public ::testing::Test {
 protected:
     static void SetUpTestSuite() {
         shared_ = new TempDir();
-        const RunResult g = vmdsm(*shared_, "gen sphere --size 24 --type float32 --radius 7 --quiet -o " +
+        const RunResult g = runVmdsm(*shared_, "gen sphere --size 24 --type float32 --radius 7 --quiet -o " +
                                                 shared_->file("sphere.vmdsm"));
         ASSERT_EQ(g.status, 0) << g.err;
         writeFile(shared_->file("scene.json"),
@@ -123,7 +82,7 @@ protected:
         shared_ = nullptr;
     }
     RunResult render(const std::string& args) {
-        return vmdsm(dir_, std::string("render ") + scene() + " " + args);
+        return runVmdsm(dir_, std::string("render ") + scene() + " " + args);
     }
     static std::string scene() { return shared_->file("scene.json"); }
 
@@ -136,7 +95,7 @@ TEST_F(RenderCommand, WritesPngAndExrWithDepthAndNormalChannels) {
     const std::string png = dir_.file("out.png");
     const RunResult r = render(std::string("-o ") + png + " --exr");
     ASSERT_EQ(r.status, 0) << r.err;
-    const std::string bytes = readAll(png);
+    const std::string bytes = readFile(png);
     ASSERT_GT(bytes.size(), 24u);
     EXPECT_EQ(bytes.compare(0, 8, "\x89PNG\r\n\x1a\n"), 0);
     auto be32 = [&](size_t at) {
@@ -146,7 +105,7 @@ TEST_F(RenderCommand, WritesPngAndExrWithDepthAndNormalChannels) {
     };
     EXPECT_EQ(be32(16), 64u);  // IHDR width, height
     EXPECT_EQ(be32(20), 48u);
-    const std::vector<std::string> ch = exrChannels(readAll(dir_.file("out.exr")));
+    const std::vector<std::string> ch = exrChannels(readFile(dir_.file("out.exr")));
     for (const char* want : {"R", "G", "B", "Z", "N.X", "N.Y", "N.Z", "mask"})
         EXPECT_NE(std::find(ch.begin(), ch.end(), want), ch.end()) << "no EXR channel " << want;
     auto c = counters(r.out);
@@ -156,7 +115,7 @@ TEST_F(RenderCommand, WritesPngAndExrWithDepthAndNormalChannels) {
     // -o x.exr alone writes an EXR too (RGB).
     const RunResult e = render(std::string("-o ") + dir_.file("only.exr"));
     ASSERT_EQ(e.status, 0) << e.err;
-    const std::vector<std::string> rgb = exrChannels(readAll(dir_.file("only.exr")));
+    const std::vector<std::string> rgb = exrChannels(readFile(dir_.file("only.exr")));
     EXPECT_NE(std::find(rgb.begin(), rgb.end(), "R"), rgb.end());
 }
 
@@ -180,7 +139,7 @@ TEST_F(RenderCommand, DisabledEffectsCostNothingAndViewsRender) {
         const std::string out = dir_.file(std::string("view_") + v + ".png");
         const RunResult r = render(std::string("-o ") + out + " --view " + v);
         ASSERT_EQ(r.status, 0) << v << ": " << r.err;
-        EXPECT_NE(readAll(out), readAll(shaded)) << v;
+        EXPECT_NE(readFile(out), readFile(shaded)) << v;
     }
 }
 
@@ -192,8 +151,8 @@ TEST_F(RenderCommand, SameImageForAnyThreadCount) {
             const std::string out = dir_.file(std::string("t") + std::to_string(t) + ".png");
             const RunResult r = render(std::string("-o ") + out + " --threads " + std::to_string(t) + " " + args);
             ASSERT_EQ(r.status, 0) << r.err;
-            if (first.empty()) first = readAll(out);
-            else EXPECT_EQ(readAll(out), first) << t << " threads";
+            if (first.empty()) first = readFile(out);
+            else EXPECT_EQ(readFile(out), first) << t << " threads";
         }
     }
 }
@@ -229,20 +188,20 @@ TEST_F(RenderCommand, BadInputNamesTheFieldAndExitsWithStatus1) {
             writeFile(bad, c.scene);
             scene = bad;
         }
-        const RunResult r = vmdsm(dir_, std::string("render ") + scene + " -o " + out + " " + c.args);
+        const RunResult r = runVmdsm(dir_, std::string("render ") + scene + " -o " + out + " " + c.args);
         EXPECT_EQ(r.status, 1);
         EXPECT_NE(r.err.find("vmdsm render: error: "), std::string::npos) << r.err;
         EXPECT_NE(r.err.find(c.message), std::string::npos) << r.err;
         EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;  // one line
         EXPECT_FALSE(fs::exists(out));
     }
-    const RunResult none = vmdsm(dir_, std::string("render ") + dir_.file("nope.json") + " -o " + dir_.file("x.png"));
+    const RunResult none = runVmdsm(dir_, std::string("render ") + dir_.file("nope.json") + " -o " + dir_.file("x.png"));
     EXPECT_EQ(none.status, 1);
     EXPECT_NE(none.err.find("nope.json: cannot open scene file"), std::string::npos) << none.err;
 }
 
 TEST_F(RenderCommand, HelpDescribesTheSceneFileAndTheOutput) {
-    const RunResult r = vmdsm(dir_, "render --help");
+    const RunResult r = runVmdsm(dir_, "render --help");
     ASSERT_EQ(r.status, 0) << r.err;
     for (const char* want : {"SCENE", "--output", "--method", "--view", "--effects", "--exr",
                              "Scene file", "isovalue", "surfaces", "camera", "effects", "shadows",
