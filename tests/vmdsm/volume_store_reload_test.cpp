@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "test_volumes.h"
+#include "volume_store_test_util.h"
 #include "vmdsm/local_transport.h"
 #include "vmdsm/procedural_source.h"
 #include "vmdsm/userfaultfd.h"
@@ -20,15 +21,7 @@ namespace {
 using testing::makeLayout;
 using testing::makeOracleSource;
 
-DsmOptions parse(std::vector<std::string> args) {
-    CLI::App app;
-    DsmOptions o;
-    addDsmOptions(app, o);
-    std::vector<const char*> argv{"test"};
-    for (auto& a : args) argv.push_back(a.c_str());
-    app.parse(int(argv.size()), argv.data());
-    return o;
-}
+DsmOptions parse(std::vector<std::string> args) { return testing::parseDsmOptions(args); }
 
 double otherValue(uint64_t x, uint64_t y, uint64_t z) {
     return double((x * 3 + y * 5 + z * 17 + 101) & 0xff);
@@ -77,19 +70,9 @@ TEST(VolumeStoreReload, EveryModeServesTheNewSourceEverywhere) {
         if (args[1] == "page" && !haveUffd) continue;
         ++modes;
         LocalTransportHub hub(3);
-        DsmOptions o = parse(args);
-        std::vector<std::unique_ptr<VolumeStore>> stores;
-        for (int r = 0; r < 3; ++r) {
-            StoreContext ctx;
-            ctx.layout = &l;
-            ctx.source = a.get();
-            ctx.transport = &hub.endpoint(r);
-            ctx.rank = r;
-            ctx.owners = 3;
-            auto s = VolumeStore::create(o, ctx);
-            ASSERT_TRUE(s.ok()) << name << ": " << s.message();
-            stores.push_back(std::move(*s));
-        }
+        auto made = testing::makeStores(parse(args), l, *a, hub);
+        ASSERT_TRUE(made.ok()) << name << ": " << made.message();
+        std::vector<std::unique_ptr<VolumeStore>> stores = std::move(*made);
         // Timestep "A" everywhere (rank 0 fetches and caches the others' bricks).
         EXPECT_EQ(readAll(*stores[0], dims), wantA) << name;
         EXPECT_EQ(readAll(*stores[2], dims), wantA) << name;

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include "test_volumes.h"
+#include "volume_store_test_util.h"
 #include "vmdsm/local_transport.h"
 #include "vmdsm/userfaultfd.h"
 
@@ -12,15 +13,7 @@ namespace {
 using testing::makeLayout;
 using testing::makeOracleSource;
 
-DsmOptions parse(std::vector<std::string> args) {
-    CLI::App app;
-    DsmOptions o;
-    addDsmOptions(app, o);
-    std::vector<const char*> argv{"test"};
-    for (auto& a : args) argv.push_back(a.c_str());
-    app.parse(int(argv.size()), argv.data());
-    return o;
-}
+DsmOptions parse(std::vector<std::string> args) { return testing::parseDsmOptions(args); }
 
 TEST(DsmOptions, ParsesEveryFlag) {
     DsmOptions o = parse({"--dsm", "object", "--page", "4k", "--cache-bytes", "64M", "--assoc", "8",
@@ -73,19 +66,10 @@ TEST(VolumeStore, AllModesReadIdenticalVoxels) {
         for (std::string access : {"1", "8", "many"}) {
             if (mode != "object" && access != "many") continue;
             LocalTransportHub hub(2);
-            std::vector<std::unique_ptr<VolumeStore>> stores;
-            DsmOptions o = parse({"--dsm", mode, "--access", access, "--cache-bytes", "128k"});
-            for (int r = 0; r < 2; ++r) {
-                StoreContext ctx;
-                ctx.layout = &l;
-                ctx.source = src.get();
-                ctx.transport = &hub.endpoint(r);
-                ctx.rank = r;
-                ctx.owners = 2;
-                auto s = VolumeStore::create(o, ctx);
-                ASSERT_TRUE(s.ok()) << s.message();
-                stores.push_back(std::move(s.value()));
-            }
+            auto made = testing::makeStores(
+                parse({"--dsm", mode, "--access", access, "--cache-bytes", "128k"}), l, *src, hub);
+            ASSERT_TRUE(made.ok()) << made.message();
+            std::vector<std::unique_ptr<VolumeStore>> stores = std::move(*made);
             std::vector<float> vals;
             visitAccess<uint8_t>(*stores[0], [&](auto makeAccess) {
                 auto a = makeAccess();
