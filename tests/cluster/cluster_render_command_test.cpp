@@ -18,6 +18,7 @@
 #include <string>
 #include <vector>
 
+#include "image_compare.h"
 #include "render/image_io.h"
 #include "run_program.h"
 
@@ -34,11 +35,7 @@ protected:
     void SetUp() override {
         exe_ = vmdsm::testing::vmdsmProgram();
         if (exe_.empty()) GTEST_SKIP() << "the vmdsm program is not built next to the tests";
-        dir_ = fs::temp_directory_path() /
-               ("vmdsm-cmd-test-" + std::to_string(getpid()) + "-" +
-                ::testing::UnitTest::GetInstance()->current_test_info()->name());
-        fs::remove_all(dir_);
-        fs::create_directories(dir_);
+        dir_ = vmdsm::testing::freshTestDirectory("vmdsm-cmd-test");
     }
     void TearDown() override {
         if (!dir_.empty()) fs::remove_all(dir_);
@@ -78,16 +75,10 @@ protected:
             "effects": ["lambertian", "phong", "shadows"]})";
         return scene.string();
     }
-    vmdsm::render::Image image(const fs::path& p) {
-        auto img = vmdsm::render::readImage(p.string());
-        EXPECT_TRUE(img) << p << ": " << img.message();
-        return img ? std::move(*img) : vmdsm::render::Image{};
+    static vmdsm::render::Image image(const fs::path& p) {
+        return vmdsm::testing::readImageOrFail(p);
     }
-    static size_t lit(const vmdsm::render::Image& img) {
-        size_t n = 0;
-        for (float v : img.data) n += v > 0.2f;
-        return n;
-    }
+    static size_t lit(const vmdsm::render::Image& img) { return vmdsm::testing::litValues(img); }
     static size_t count(const std::string& s, const std::string& what) {
         size_t n = 0;
         for (size_t p = s.find(what); p != std::string::npos; p = s.find(what, p + 1)) ++n;
@@ -321,15 +312,6 @@ TEST_F(ClusterCommand, ARankThatNeverStartsIsNamedWithItsAddress) {
 
 TEST_F(ClusterCommand, CtrlCLeavesNoProcessSharedMemoryOrTemporaryFile) {
     const std::string tag = "ctrlc-files-" + std::to_string(getpid());
-    auto countOurs = [&] {
-        int n = 0;
-        for (const auto& e : fs::directory_iterator("/proc")) {
-            std::ifstream cmd(e.path() / "cmdline");
-            std::string s((std::istreambuf_iterator<char>(cmd)), std::istreambuf_iterator<char>());
-            if (s.find(tag) != std::string::npos) ++n;
-        }
-        return n;
-    };
     const fs::path frames = dir_ / tag;
     // Every process of the run gets a temporary directory of its own (TMPDIR): it must be empty
     // afterwards.
@@ -342,19 +324,17 @@ TEST_F(ClusterCommand, CtrlCLeavesNoProcessSharedMemoryOrTemporaryFile) {
                                             frames.string()});
     a.insert(a.begin(), {"env", "TMPDIR=" + tmp.string()});
     auto r = runProgram(a, std::chrono::seconds(60), (dir_ / "ctrlc.log").string(), [&](pid_t pid) {
-        const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(40);
-        while (std::chrono::steady_clock::now() < deadline) {
-            std::error_code ec;
-            if (fs::exists(frames / "frame_0002.png", ec)) break;
-            std::this_thread::sleep_for(std::chrono::milliseconds(20));
-        }
-        kill(pid, SIGINT);
+        vmdsm::testing::interruptWhen(
+            pid,
+            [&] {
+                std::error_code ec;
+                return fs::exists(frames / "frame_0002.png", ec);
+            },
+            std::chrono::seconds(40), std::chrono::milliseconds(20));
     });
     EXPECT_EQ(r.status, 128 + SIGINT) << r.output;
-    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(10);
-    while (countOurs() > 0 && std::chrono::steady_clock::now() < deadline)
-        std::this_thread::sleep_for(std::chrono::milliseconds(50));
-    EXPECT_EQ(countOurs(), 0) << "processes left after Ctrl-C";
+    EXPECT_EQ(vmdsm::testing::waitForNoProcessNaming(tag, std::chrono::seconds(10)), 0)
+        << "processes left after Ctrl-C";
     for (const auto& e : fs::directory_iterator("/dev/shm"))
         EXPECT_EQ(e.path().string().find("vmdsm"), std::string::npos) << e.path();
     for (const auto& e : fs::directory_iterator(tmp)) ADD_FAILURE() << "left behind: " << e.path();

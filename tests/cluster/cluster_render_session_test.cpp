@@ -20,6 +20,7 @@
 #include <thread>
 #include <vector>
 
+#include "image_compare.h"
 #include "render/image_io.h"
 #include "run_program.h"
 
@@ -41,11 +42,7 @@ protected:
     void SetUp() override {
         exe_ = vmdsmPath();
         if (exe_.empty()) GTEST_SKIP() << "the vmdsm program is not built next to the tests";
-        dir_ = fs::temp_directory_path() /
-               ("vmdsm-cluster-test-" + std::to_string(getpid()) + "-" +
-                ::testing::UnitTest::GetInstance()->current_test_info()->name());
-        fs::remove_all(dir_);
-        fs::create_directories(dir_);
+        dir_ = vmdsm::testing::freshTestDirectory("vmdsm-cluster-test");
     }
     void TearDown() override {
         if (!dir_.empty()) fs::remove_all(dir_);
@@ -72,16 +69,7 @@ protected:
     }
 
     std::vector<vmdsm::render::Image> frames(const std::string& name) {
-        std::vector<vmdsm::render::Image> out;
-        std::vector<fs::path> files;
-        for (const auto& e : fs::directory_iterator(dir_ / name)) files.push_back(e.path());
-        std::sort(files.begin(), files.end());
-        for (const auto& f : files) {
-            auto img = vmdsm::render::readImage(f.string());
-            EXPECT_TRUE(img) << img.message();
-            if (img) out.push_back(std::move(*img));
-        }
-        return out;
+        return vmdsm::testing::readFrames(dir_ / name);
     }
 
     std::string exe_;
@@ -115,9 +103,8 @@ TEST_F(ClusterSession, FramesAreBitIdenticalAcrossModesNodesThreadsAndSchedules)
         ASSERT_EQ(f.size(), 4u) << c.name;
         if (ref.empty()) {
             ref = f;
-            size_t lit = 0;
-            for (float v : ref[0].data) lit += v > 0.2f;
-            EXPECT_GT(lit, 100u) << "the reference frame shows no surface";
+            EXPECT_GT(vmdsm::testing::litValues(ref[0]), 100u)
+                << "the reference frame shows no surface";
             continue;
         }
         for (size_t i = 0; i < f.size(); ++i) {
@@ -177,34 +164,23 @@ TEST_F(ClusterSession, CtrlCStopsTheWholeClusterCleanly) {
                                "session", "--gen", "rm", "--cube", "64", "--width", "64",
                                "--height", "64", "--dsm", "page", "--cache-bytes", "64k",
                                "--repeat", "50", "--quiet", "--csv", (dir_ / (tag + ".csv")).string()};
-    auto countOurs = [&] {
-        int n = 0;
-        for (const auto& e : fs::directory_iterator("/proc")) {
-            std::ifstream cmd(e.path() / "cmdline");
-            std::string s((std::istreambuf_iterator<char>(cmd)), std::istreambuf_iterator<char>());
-            if (s.find(tag) != std::string::npos) ++n;
-        }
-        return n;
-    };
     pid_t launcher = -1;
     auto r = run(a, std::chrono::seconds(60), (dir_ / "ctrlc.log").string(), [&](pid_t pid) {
         launcher = pid;
         // Wait until frames are being written, then press Ctrl-C (SIGINT to the launcher).
-        const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(40);
-        while (std::chrono::steady_clock::now() < deadline) {
-            std::error_code ec;
-            const auto n = fs::file_size(dir_ / (tag + ".csv"), ec);
-            if (!ec && n > 400) break;
-            std::this_thread::sleep_for(std::chrono::milliseconds(50));
-        }
-        kill(pid, SIGINT);
+        vmdsm::testing::interruptWhen(
+            pid,
+            [&] {
+                std::error_code ec;
+                const auto n = fs::file_size(dir_ / (tag + ".csv"), ec);
+                return !ec && n > 400;
+            },
+            std::chrono::seconds(40), std::chrono::milliseconds(50));
     });
     EXPECT_EQ(r.status, 128 + SIGINT) << r.output;
     // No process of this run may survive the launcher.
-    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(10);
-    while (countOurs() > 0 && std::chrono::steady_clock::now() < deadline)
-        std::this_thread::sleep_for(std::chrono::milliseconds(50));
-    EXPECT_EQ(countOurs(), 0) << "processes left after Ctrl-C";
+    EXPECT_EQ(vmdsm::testing::waitForNoProcessNaming(tag, std::chrono::seconds(10)), 0)
+        << "processes left after Ctrl-C";
     // Nothing left in /dev/shm by us (the DSM uses anonymous memory and memfds only).
     for (const auto& e : fs::directory_iterator("/dev/shm"))
         EXPECT_EQ(e.path().string().find("vmdsm"), std::string::npos) << e.path();

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <fcntl.h>
+#include <gtest/gtest.h>
 #include <netinet/in.h>
 #include <signal.h>
 #include <spawn.h>
@@ -96,6 +97,49 @@ inline int freeLoopbackPort() {
         port = ntohs(a.sin_port);
     ::close(fd);
     return port;
+}
+
+// Processes whose command line contains `tag` (a run's own marker, e.g. in a file name).
+inline int processesNaming(const std::string& tag) {
+    int n = 0;
+    for (const auto& e : std::filesystem::directory_iterator("/proc")) {
+        std::ifstream cmd(e.path() / "cmdline");
+        std::string s((std::istreambuf_iterator<char>(cmd)), std::istreambuf_iterator<char>());
+        if (s.find(tag) != std::string::npos) ++n;
+    }
+    return n;
+}
+
+// Waits up to `timeout` for every process naming `tag` to be gone; returns how many remain.
+inline int waitForNoProcessNaming(const std::string& tag, std::chrono::seconds timeout) {
+    const auto deadline = std::chrono::steady_clock::now() + timeout;
+    int n = processesNaming(tag);
+    while (n > 0 && std::chrono::steady_clock::now() < deadline) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(50));
+        n = processesNaming(tag);
+    }
+    return n;
+}
+
+// Ctrl-C for a run started by runProgram (its whileRunning): waits up to `timeout` for
+// `ready()` (polled every `every`), then sends SIGINT to `pid`.
+inline void interruptWhen(pid_t pid, const std::function<bool()>& ready,
+                          std::chrono::seconds timeout, std::chrono::milliseconds every) {
+    const auto deadline = std::chrono::steady_clock::now() + timeout;
+    while (std::chrono::steady_clock::now() < deadline && !ready())
+        std::this_thread::sleep_for(every);
+    kill(pid, SIGINT);
+}
+
+// A fresh, empty directory for the running test: <tmp>/<prefix>-<pid>-<test name>.
+inline std::filesystem::path freshTestDirectory(const std::string& prefix) {
+    const std::filesystem::path d =
+        std::filesystem::temp_directory_path() /
+        (prefix + "-" + std::to_string(getpid()) + "-" +
+         ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    std::filesystem::remove_all(d);
+    std::filesystem::create_directories(d);
+    return d;
 }
 
 inline std::string readText(const std::filesystem::path& p) {
