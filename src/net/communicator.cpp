@@ -854,6 +854,32 @@ std::vector<std::byte> copyPieces(const iovec* iov, size_t first, size_t k) {
     return out;
 }
 
+// The gather list of one frame: its encoded header, then the body's non-empty pieces; held
+// inline up to 16 pieces (the common case: no allocation per send), on the heap beyond.
+class FrameIovecs {
+public:
+    FrameIovecs(std::byte* header, Buffers body) {
+        if (body.size() + 1 > kInline) {
+            heap_.resize(body.size() + 1);
+            iov_ = heap_.data();
+        }
+        iov_[0] = {header, kHeaderBytes};
+        for (const auto& b : body)
+            if (b.size) iov_[n_++] = {const_cast<void*>(b.data), b.size};
+    }
+    FrameIovecs(const FrameIovecs&) = delete;
+    FrameIovecs& operator=(const FrameIovecs&) = delete;
+    iovec* data() { return iov_; }
+    size_t size() const { return n_; }
+
+private:
+    static constexpr size_t kInline = 17;
+    iovec inline_[kInline];
+    std::vector<iovec> heap_;
+    iovec* iov_ = inline_;
+    size_t n_ = 1;
+};
+
 }  // namespace
 
 // Sends one frame whole. The socket belongs to at most one writer at a time: the loop (while
@@ -870,17 +896,9 @@ Status Communicator::Impl::sendFrame(Connection& c, MessageHeader h, Buffers bod
     h.length = uint32_t(total - kHeaderBytes);
     encodeHeader(h, hdr);
     const bool onLoop = onLoopThread();
-    iovec small[17];
-    std::vector<iovec> big;
-    iovec* iov = small;
-    if (body.size() + 1 > 17) {
-        big.resize(body.size() + 1);
-        iov = big.data();
-    }
-    iov[0] = {hdr, kHeaderBytes};
-    size_t k = 1;
-    for (const auto& b : body)
-        if (b.size) iov[k++] = {const_cast<void*>(b.data), b.size};
+    FrameIovecs pieces(hdr, body);
+    iovec* iov = pieces.data();
+    const size_t k = pieces.size();
 
     std::unique_lock lk(c.mu);
     for (;;) {
@@ -1717,16 +1735,9 @@ Result<Reply> Communicator::Impl::callDirect(ChannelClient& ch, MessageType type
     for (const auto& b : body) total += b.size;
     h.length = uint32_t(total);
     encodeHeader(h, hdr);
-    iovec small[17];
-    std::vector<iovec> big;
-    iovec* iov = small;
-    if (body.size() + 1 > 17) {
-        big.resize(body.size() + 1);
-        iov = big.data();
-    }
-    iov[0] = {hdr, kHeaderBytes};
-    for (size_t i = 0; i < body.size(); ++i) iov[i + 1] = {const_cast<void*>(body[i].data), body[i].size};
-    if (Status s = writeAll(ch.fd.get(), std::span<const iovec>(iov, body.size() + 1), deadline); !s)
+    FrameIovecs pieces(hdr, body);
+    const std::span<const iovec> wire(pieces.data(), pieces.size());
+    if (Status s = writeAll(ch.fd.get(), wire, deadline); !s)
         return failCall(s.message(), true);
     count(peer, type, 0, kHeaderBytes + total);
     for (;;) {
