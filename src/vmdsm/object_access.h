@@ -184,16 +184,7 @@ public:
         // Corners (x0,y0,z0) and (x1,y1,z1) inside the current brick ⇒ all eight are (bricks
         // are boxes, and a voxel's brick is its index / voxelsPerBrick).
         if (x0 + y0 + z0 - lo_ < vpb_ && x1 + y1 + z1 - lo_ < vpb_) {
-            const T* d = cur_;
-            const uint64_t a0 = x0 - lo_, a1 = x1 - lo_;
-            c.v[0] = float(d[a0 + y0 + z0]);
-            c.v[1] = float(d[a0 + y0 + z1]);
-            c.v[2] = float(d[a0 + y1 + z0]);
-            c.v[3] = float(d[a0 + y1 + z1]);
-            c.v[4] = float(d[a1 + y0 + z0]);
-            c.v[5] = float(d[a1 + y0 + z1]);
-            c.v[6] = float(d[a1 + y1 + z0]);
-            c.v[7] = float(d[a1 + y1 + z1]);
+            volume::gatherCorners(cur_, x0 - lo_, x1 - lo_, y0, y1, z0, z1, c);
             return;  // only inside a segment is there a current brick
         }
         const uint64_t xs[2] = {x0, x1}, ys[2] = {y0, y1}, zs[2] = {z0, z1};

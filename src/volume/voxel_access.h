@@ -40,6 +40,25 @@ concept VoxelAccess = requires(A a, uint64_t x, const CellCoord* cells, size_t n
     { a.voxel(x, x, x) } -> std::convertible_to<float>;
 };
 
+// The eight corners of a cell, in corner order, as base[x + y + z] for x in {x0, x1}, y in
+// {y0, y1}, z in {z0, z1}: the axis offsets (BrickLayout's per-axis tables, less the brick's
+// first voxel where base is one brick) of the cell's low and high corners. Shared by every
+// access that reads a cell from one block of memory (PointerAccess, the object DSM's pinned
+// brick); the renderer's innermost load, so always inlined.
+template <typename T>
+[[gnu::always_inline]] inline void gatherCorners(const T* base, uint64_t x0, uint64_t x1,
+                                                 uint64_t y0, uint64_t y1, uint64_t z0,
+                                                 uint64_t z1, CellCorners& c) {
+    c.v[0] = float(base[x0 + y0 + z0]);
+    c.v[1] = float(base[x0 + y0 + z1]);
+    c.v[2] = float(base[x0 + y1 + z0]);
+    c.v[3] = float(base[x0 + y1 + z1]);
+    c.v[4] = float(base[x1 + y0 + z0]);
+    c.v[5] = float(base[x1 + y0 + z1]);
+    c.v[6] = float(base[x1 + y1 + z0]);
+    c.v[7] = float(base[x1 + y1 + z1]);
+}
+
 // Reads a bricked volume through a plain pointer and the layout's per-axis tables. Used for the
 // replicated store and for the page DSM (whose region faults pages in underneath the loads).
 template <typename T>
@@ -58,16 +77,11 @@ public:
     }
 
     void loadCell(uint64_t x, uint64_t y, uint64_t z, CellCorners& c) const {
+        // The table loads in axis order, before the gather (as the code the renderer was tuned
+        // with; arguments would be evaluated in the compiler's order).
         const uint64_t x0 = tx_[x], x1 = tx_[x + 1], y0 = ty_[y], y1 = ty_[y + 1], z0 = tz_[z],
                        z1 = tz_[z + 1];
-        c.v[0] = float(base_[x0 + y0 + z0]);
-        c.v[1] = float(base_[x0 + y0 + z1]);
-        c.v[2] = float(base_[x0 + y1 + z0]);
-        c.v[3] = float(base_[x0 + y1 + z1]);
-        c.v[4] = float(base_[x1 + y0 + z0]);
-        c.v[5] = float(base_[x1 + y0 + z1]);
-        c.v[6] = float(base_[x1 + y1 + z0]);
-        c.v[7] = float(base_[x1 + y1 + z1]);
+        gatherCorners(base_, x0, x1, y0, y1, z0, z1, c);
     }
 
     void loadCells(const CellCoord* cells, size_t n, CellCorners* out) const {
