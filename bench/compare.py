@@ -50,6 +50,8 @@ p.add_argument("--net", choices=["loopback", "netns"], default="loopback",
                help="loopback: `vmdsm launch` on this machine's loopback; netns: every rank in its own network "
                     "namespace, links shaped to --rate (bench/netns_cluster.py; needs root)")
 p.add_argument("--rate", default="1gbit", help="--net netns: each link's rate each way (default 1gbit, the paper's gigabit Ethernet)")
+p.add_argument("--schedule", default="dynamic", choices=["dynamic", "static", "affinity"],
+               help="task assignment of every run but Table 6's (which compares them)")
 p.add_argument("--caches", default="2M,4M,8M", help="--only targets: cache budgets per worker to compare")
 p.add_argument("--reps", type=int, default=3, help="--only targets: repetitions (runs interleaved, ratios taken within one repetition)")
 a = p.parse_args()
@@ -84,6 +86,8 @@ def run(name, workers=None, extra=(), frames=None, subsample=None, timestep=None
     if frames:
         sub += ["--max-frames", str(frames)]
     sub += list(extra)
+    if "--schedule" not in sub:
+        sub += ["--schedule", a.schedule]
     if a.net == "netns":
         shown = f"python3 bench/netns_cluster.py --nodes {nodes} --rate {a.rate} -- " + " ".join(sub)
     else:
@@ -153,7 +157,7 @@ md.append(f"Volume: procedural rm {a.cube}^3 uint8 ({volume_bytes/2**20:.0f} MiB
           f"{a.workers} workers + 1 supervisor on this machine ({os.cpu_count()} cores); each worker owns "
           f"1/{a.workers} ({volume_bytes/a.workers/2**20:.1f} MiB) plus a cache of {int(cache)/2**20:.2f} MiB "
           f"(budget {(volume_bytes/a.workers+int(cache))/2**20:.1f} MiB < volume); images {a.size}x{a.size}, "
-          f"16x16 tiles, {a.threads} render threads per worker; network: "
+          f"16x16 tiles, {a.threads} render threads per worker, {a.schedule} schedule; network: "
           + (f"one network namespace per rank, links shaped to {a.rate} each way (bench/netns_cluster.py)"
              if a.net == "netns" else "loopback (`vmdsm launch`)") + ".\n")
 
@@ -183,14 +187,16 @@ if want("t4"):
 
 if want("t5") or want("t6"):
     steps = [0, 45, 90, 135, 180, 225, 270]
-    md.append("\n### Tables 5 and 6: timesteps, dynamic and static assignment\n\n"
-              "| timestep | mode | accesses/worker | hit rate % dynamic | f/s dynamic | hit rate % static | f/s static |\n|---|---|---|---|---|---|---|")
+    md.append("\n### Tables 5 and 6: timesteps; dynamic, static and affinity assignment\n\n"
+              "| timestep | mode | accesses/worker | hit rate % dynamic | f/s dynamic | hit rate % static | f/s static "
+              "| hit rate % affinity | f/s affinity |\n|---|---|---|---|---|---|---|---|---|")
     for t in steps:
         for mname, m in [("object", OBJ), ("page", PAGE)]:
-            rd, _ = run(f"t5-{mname}-t{t}-dynamic", extra=m, frames=a.table_frames, timestep=t)
+            rd, _ = run(f"t5-{mname}-t{t}-dynamic", extra=m + ["--schedule", "dynamic"], frames=a.table_frames, timestep=t)
             rs, _ = run(f"t6-{mname}-t{t}-static", extra=m + ["--schedule", "static"], frames=a.table_frames, timestep=t)
+            ra, _ = run(f"t6-{mname}-t{t}-affinity", extra=m + ["--schedule", "affinity"], frames=a.table_frames, timestep=t)
             md.append(f"| {t} | {mname} | {mean(rd,'accesses_per_worker'):.0f} | {100*mean(rd,'hit_rate'):.3f} | {fps(rd):.3f} | "
-                      f"{100*mean(rs,'hit_rate'):.3f} | {fps(rs):.3f} |")
+                      f"{100*mean(rs,'hit_rate'):.3f} | {fps(rs):.3f} | {100*mean(ra,'hit_rate'):.3f} | {fps(ra):.3f} |")
 
 if want("fig"):
     session_rows = {}
