@@ -87,7 +87,8 @@ Result<FrameParams> decodeFrame(std::span<const std::byte> body) {
               r.get(p.height) && r.get(p.tileSize) && r.get(p.tilesPerTask) && r.get(p.schedule) &&
               r.get(pixels);
     if (!ok) return fail("frame message: truncated");
-    if (proj > 1 || pixels > 1 || p.schedule > kLastSchedule) return fail("frame message: bad enum value");
+    if (proj > 1 || pixels > 1 || p.schedule > kLastSchedule)
+        return fail("frame message: bad enum value");
     uint8_t hasLook = 0;
     if (!r.get(hasLook) || hasLook > 1) return fail("frame message: truncated or bad look flag");
     if (hasLook) {

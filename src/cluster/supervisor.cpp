@@ -202,7 +202,7 @@ Result<SupervisorCore::FrameEnd> SupervisorCore::renderFrameCancellable(
         sendAssignments(params.frame, sched.next());
     }
     const auto t1 = std::chrono::steady_clock::now();
-    affinity_ = sched.doneBy();  // kAffinity: next frame's home lists (a cancelled frame keeps the last)
+    affinity_ = sched.doneBy();  // kAffinity's next home lists (a cancelled frame keeps the last)
     record.seconds = std::chrono::duration<double>(t1 - t0).count();
     record.isovalue = params.isovalue;
     record.timestep = params.timestep;

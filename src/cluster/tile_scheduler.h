@@ -109,7 +109,7 @@ private:
     std::vector<int> holder_;             // per task: rank, -1 = pool/done
     std::vector<uint8_t> doneFlag_;       // per task
     std::deque<uint32_t> pool_;           // unassigned tasks, in order (affinity: a lost worker's)
-    std::vector<std::deque<uint32_t>> home_;  // kAffinity, per workers_ index: unassigned home tasks
+    std::vector<std::deque<uint32_t>> home_;  // kAffinity, per workers_ index: home tasks left
     std::vector<int> prefer_;             // kAffinity: last frame's doneBy
     std::vector<int> doneBy_;             // per task: the completing rank, -1
     uint32_t done_ = 0;

@@ -65,8 +65,8 @@ TEST(TileScheduler, StaticSendsNothingAndMatchesWorkersOwnTasks) {
     EXPECT_TRUE(s.frameDone());
 }
 
-TEST(TileScheduler, LostWorkerTasksAreReissuedUnderEitherSchedule) {
-    for (Schedule sch : {Schedule::kDynamic, Schedule::kStatic}) {
+TEST(TileScheduler, LostWorkerTasksAreReissuedUnderEverySchedule) {
+    for (Schedule sch : {Schedule::kDynamic, Schedule::kStatic, Schedule::kAffinity}) {
         TileScheduler s(sch, 64, 4, 2, {1, 2});
         s.startFrame();
         // Worker 1 completes nothing; worker 2 everything it holds.
@@ -457,7 +457,7 @@ TEST(InProcessCluster, ImagesEqualTheSingleNodeRendererForAnyScheduleThreadsAndW
     const double iso = makeVolume({48, 40, 36})->defaultIsovalue();
     std::optional<render::Framebuffer> ref;
     int hitsSeen = 0;
-    for (Schedule sch : {Schedule::kDynamic, Schedule::kStatic})
+    for (Schedule sch : {Schedule::kDynamic, Schedule::kStatic, Schedule::kAffinity})
         for (int workers : {1, 3})
             for (unsigned threads : {1u, 2u}) {
                 InProcessCluster c(workers, threads, sch, 3);
@@ -483,7 +483,7 @@ TEST(InProcessCluster, ImagesEqualTheSingleNodeRendererForAnyScheduleThreadsAndW
 
 TEST(InProcessCluster, LostWorkerTasksAreReissuedAndTheFrameIsWhole) {
     const double iso = makeVolume({48, 40, 36})->defaultIsovalue();
-    for (Schedule sch : {Schedule::kDynamic, Schedule::kStatic}) {
+    for (Schedule sch : {Schedule::kDynamic, Schedule::kStatic, Schedule::kAffinity}) {
         InProcessCluster c(3, 1, sch, 2);
         const auto ref = c.reference(c.params(1, iso));
         {
