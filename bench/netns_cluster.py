@@ -25,8 +25,7 @@ import sys
 import tempfile
 import time
 
-PREFIX = "vmdsmns"      # namespace names PREFIX0..; host-side veth ends PREFIX-h0..
-BRIDGE = "vmdsmnsbr"
+DEFAULT_PREFIX = "vmdsmns"  # namespaces PREFIX0.., host-side veth ends PREFIX-h0.., bridge PREFIXbr
 SUBNET = "10.77.0."
 PORT = 7700
 
@@ -41,10 +40,14 @@ def sh(*cmd, check=True):
 class NetnsCluster:
     """N namespaces on one bridge; use as a context manager (teardown on exit, always)."""
 
-    def __init__(self, nodes, rate="1gbit", burst="256kb"):
+    def __init__(self, nodes, rate="1gbit", burst="256kb", prefix=DEFAULT_PREFIX):
         if nodes < 1 or nodes > 200:
             raise ValueError(f"netns_cluster: --nodes {nodes}: must be 1..200")
-        self.nodes, self.rate, self.burst = nodes, rate, burst
+        # Interface names are at most 15 bytes: PREFIX-h<rank> and PREFIXbr must fit.
+        if not prefix.isalnum() or len(prefix) > 10:
+            raise ValueError(f"netns_cluster: --prefix {prefix!r}: letters and digits, at most 10")
+        self.nodes, self.rate, self.burst, self.prefix = nodes, rate, burst, prefix
+        self.bridge = prefix + "br"
         self.dir = None
 
     def addr(self, rank):
@@ -58,13 +61,13 @@ class NetnsCluster:
                 raise RuntimeError(f"netns_cluster: `{tool}` not found (apt-get install iproute2)")
         self.teardown()  # leftovers of an interrupted earlier run
         try:
-            sh("ip", "link", "add", BRIDGE, "type", "bridge")
-            sh("ip", "link", "set", BRIDGE, "up")
+            sh("ip", "link", "add", self.bridge, "type", "bridge")
+            sh("ip", "link", "set", self.bridge, "up")
             for r in range(self.nodes):
-                ns, host = f"{PREFIX}{r}", f"{PREFIX}-h{r}"
+                ns, host = f"{self.prefix}{r}", f"{self.prefix}-h{r}"
                 sh("ip", "netns", "add", ns)
                 sh("ip", "link", "add", host, "type", "veth", "peer", "name", "eth0", "netns", ns)
-                sh("ip", "link", "set", host, "master", BRIDGE, "up")
+                sh("ip", "link", "set", host, "master", self.bridge, "up")
                 sh("ip", "-n", ns, "addr", "add", f"{self.addr(r)}/24", "dev", "eth0")
                 sh("ip", "-n", ns, "link", "set", "eth0", "up")
                 sh("ip", "-n", ns, "link", "set", "lo", "up")
@@ -93,7 +96,7 @@ class NetnsCluster:
 
     def teardown(self):
         for r in range(200):
-            ns = f"{PREFIX}{r}"
+            ns = f"{self.prefix}{r}"
             if not os.path.exists(f"/run/netns/{ns}"):
                 if r >= self.nodes:
                     break
@@ -106,8 +109,8 @@ class NetnsCluster:
                 except (ProcessLookupError, ValueError):
                     pass
             sh("ip", "netns", "del", ns, check=False)
-            sh("ip", "link", "del", f"{PREFIX}-h{r}", check=False)
-        sh("ip", "link", "del", BRIDGE, check=False)
+            sh("ip", "link", "del", f"{self.prefix}-h{r}", check=False)
+        sh("ip", "link", "del", self.bridge, check=False)
         if self.dir:
             shutil.rmtree(self.dir, ignore_errors=True)
             self.dir = None
@@ -121,7 +124,7 @@ class NetnsCluster:
             for r in range(self.nodes):
                 log = tempfile.TemporaryFile(mode="w+")
                 logs.append(log)
-                cmd = ["ip", "netns", "exec", f"{PREFIX}{r}", exe, *args,
+                cmd = ["ip", "netns", "exec", f"{self.prefix}{r}", exe, *args,
                        "--hostfile", self.hostfile, "--rank", str(r), "--secret-file", self.secret]
                 procs.append(subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT,
                                               start_new_session=True))
@@ -179,9 +182,21 @@ def main():
     p.add_argument("--rate", default="1gbit", help="each link's rate each way (tc units: 1gbit, 636mbit; 'none': unshaped)")
     p.add_argument("--vmdsm", default=None, help="the vmdsm program (default: build/release/vmdsm)")
     p.add_argument("--timeout", type=float, default=1800, help="seconds before every rank is stopped (status 124)")
+    p.add_argument("--prefix", default=DEFAULT_PREFIX,
+                   help="names of the namespaces (PREFIX0..), veths and bridge; two runs at once need two")
+    p.add_argument("--probe", action="store_true",
+                   help="only check that the namespaces can be made here: exit 0, or 77 saying why not")
     p.add_argument("args", nargs=argparse.REMAINDER, help="-- SUBCOMMAND ARGS (as for vmdsm launch)")
     a = p.parse_args()
     args = a.args[1:] if a.args[:1] == ["--"] else a.args
+    if a.probe:
+        try:
+            with NetnsCluster(a.nodes, a.rate, prefix=a.prefix):
+                pass
+        except (RuntimeError, ValueError) as e:
+            print(e)
+            sys.exit(77)
+        sys.exit(0)
     if not args:
         p.error("no subcommand: give -- session|render|net-test ARGS")
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -190,7 +205,7 @@ def main():
         sys.exit(f"netns_cluster: {exe}: no vmdsm program there (build it, or give --vmdsm)")
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
     try:
-        with NetnsCluster(a.nodes, a.rate) as c:
+        with NetnsCluster(a.nodes, a.rate, prefix=a.prefix) as c:
             status, text = c.run(os.path.abspath(exe), args, a.timeout, out=sys.stdout)
     except KeyboardInterrupt:
         sys.exit(130)

@@ -146,6 +146,30 @@ TEST_F(ClusterCommand, RenderOverAHostFileEqualsTheOneProcessImage) {
     EXPECT_TRUE(image(dir_ / "hostfile.exr").data == image(dir_ / "ref.exr").data);
 }
 
+// Every rank in its own network namespace, links shaped to 200 Mbit/s (bench/netns_cluster.py,
+// what bench/compare.py --net netns uses): the host-file start across real (virtual) links.
+TEST_F(ClusterCommand, RenderOverAnEmulatedNetworkEqualsTheOneProcessImage) {
+    const std::string script = std::string(VMDSM_SOURCE_DIR) + "/bench/netns_cluster.py";
+    auto probe = run({"python3", script, "--nodes", "3", "--prefix", "vmdsmtest", "--probe"},
+                     "probe", 60);
+    if (probe.status == 77)
+        GTEST_SKIP() << "no network namespaces here: " << probe.output;
+    ASSERT_EQ(probe.status, 0) << probe.output;
+    const std::string scene = makeScene();
+    auto ref = run({exe_, "render", scene, "-o", (dir_ / "ref.exr").string()}, "ref");
+    ASSERT_EQ(ref.status, 0) << ref.output;
+    auto r = run({"python3", script, "--nodes", "3", "--prefix", "vmdsmtest", "--rate", "200mbit",
+                  "--vmdsm", exe_, "--timeout", "90", "--", "render", scene, "-o",
+                  (dir_ / "netns.exr").string(), "--dsm", "page", "--cache-bytes", "64k",
+                  "--quiet"},
+                 "netns", 120);
+    ASSERT_EQ(r.status, 0) << r.output;
+    EXPECT_EQ(count(r.output, "wrote "), 1u) << r.output;
+    EXPECT_NE(r.output.find("[0] "), std::string::npos) << r.output;
+    EXPECT_TRUE(image(dir_ / "netns.exr").data == image(dir_ / "ref.exr").data);
+    EXPECT_FALSE(fs::exists("/run/netns/vmdsmtest0")) << "a namespace was left behind";
+}
+
 TEST_F(ClusterCommand, RenderOverMpirunEqualsTheOneProcessImage) {
     // mpirun refuses root unless told; --oversubscribe: more ranks than cores.
     auto probe = run({"mpirun", "--allow-run-as-root", "--oversubscribe", "-np", "2", "true"},
