@@ -357,10 +357,7 @@ TEST_F(ClusterCommand, CtrlCLeavesNoProcessSharedMemoryOrTemporaryFile) {
             std::chrono::seconds(40), std::chrono::milliseconds(20));
     });
     EXPECT_EQ(r.status, 128 + SIGINT) << r.output;
-    EXPECT_EQ(vmdsm::testing::waitForNoProcessNaming(tag, std::chrono::seconds(10)), 0)
-        << "processes left after Ctrl-C";
-    for (const auto& e : fs::directory_iterator("/dev/shm"))
-        EXPECT_EQ(e.path().string().find("vmdsm"), std::string::npos) << e.path();
+    vmdsm::testing::expectNoProcessOrSharedMemoryLeft(tag);
     for (const auto& e : fs::directory_iterator(tmp)) ADD_FAILURE() << "left behind: " << e.path();
     // Only frames in the frames directory (no temporary names).
     for (const auto& e : fs::directory_iterator(frames))

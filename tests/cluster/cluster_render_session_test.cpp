@@ -179,12 +179,8 @@ TEST_F(ClusterSession, CtrlCStopsTheWholeClusterCleanly) {
             std::chrono::seconds(40), std::chrono::milliseconds(50));
     });
     EXPECT_EQ(r.status, 128 + SIGINT) << r.output;
-    // No process of this run may survive the launcher.
-    EXPECT_EQ(vmdsm::testing::waitForNoProcessNaming(tag, std::chrono::seconds(10)), 0)
-        << "processes left after Ctrl-C";
-    // Nothing left in /dev/shm by us (the DSM uses anonymous memory and memfds only).
-    for (const auto& e : fs::directory_iterator("/dev/shm"))
-        EXPECT_EQ(e.path().string().find("vmdsm"), std::string::npos) << e.path();
+    // No process of this run may survive the launcher, nothing of ours in /dev/shm.
+    vmdsm::testing::expectNoProcessOrSharedMemoryLeft(tag);
 }
 
 }  // namespace

@@ -121,6 +121,15 @@ inline int waitForNoProcessNaming(const std::string& tag, std::chrono::seconds t
     return n;
 }
 
+// After a run was stopped (Ctrl-C): within 10 s no process names `tag`, and nothing named vmdsm
+// is in /dev/shm (the DSM uses anonymous memory and memfds only).
+inline void expectNoProcessOrSharedMemoryLeft(const std::string& tag) {
+    EXPECT_EQ(waitForNoProcessNaming(tag, std::chrono::seconds(10)), 0)
+        << "processes left after Ctrl-C";
+    for (const auto& e : std::filesystem::directory_iterator("/dev/shm"))
+        EXPECT_EQ(e.path().string().find("vmdsm"), std::string::npos) << e.path();
+}
+
 // Ctrl-C for a run started by runProgram (its whileRunning): waits up to `timeout` for
 // `ready()` (polled every `every`), then sends SIGINT to `pid`.
 inline void interruptWhen(pid_t pid, const std::function<bool()>& ready,

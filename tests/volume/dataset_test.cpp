@@ -6,6 +6,7 @@
 #include <fstream>
 #include <random>
 
+#include "import_test_util.h"
 #include "volume/bricked_volume.h"
 #include "volume/dataset_writer.h"
 
@@ -14,18 +15,10 @@ namespace {
 
 namespace fs = std::filesystem;
 
+// One directory for this file's tests, removed with everything in it when the program exits.
 fs::path tempDir() {
-    fs::path d = fs::temp_directory_path() / ("vmdsm_volume_test_" + std::to_string(::getpid()));
-    fs::create_directories(d);
-    // Removed with everything in it when the test program exits.
-    static struct Remover {
-        fs::path p;
-        ~Remover() {
-            std::error_code ec;
-            fs::remove_all(p, ec);
-        }
-    } remover{d};
-    return d;
+    static const testutil::TempDir dir;
+    return dir.path();
 }
 
 // Writes a dataset whose voxel (x,y,z) = f(x,y,z), clamping into the padding.

@@ -15,6 +15,7 @@
 #include <thread>
 #include <vector>
 
+#include "import_test_util.h"
 #include "volume/bricked_volume.h"
 #include "volume/generate.h"
 #include "volume/iso_complexity.h"
@@ -25,18 +26,10 @@ namespace {
 
 namespace fs = std::filesystem;
 
+// One directory for this file's tests, removed with everything in it when the program exits.
 fs::path tempDir() {
-    fs::path d = fs::temp_directory_path() / ("vmdsm_procedural_test_" + std::to_string(::getpid()));
-    fs::create_directories(d);
-    // Removed with everything in it when the test program exits.
-    static struct Remover {
-        fs::path p;
-        ~Remover() {
-            std::error_code ec;
-            fs::remove_all(p, ec);
-        }
-    } remover{d};
-    return d;
+    static const testutil::TempDir dir;
+    return dir.path();
 }
 
 std::unique_ptr<ProceduralVolume> make(GenSpec s) {
