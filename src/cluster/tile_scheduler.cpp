@@ -52,6 +52,7 @@ TileScheduler::TileScheduler(Schedule schedule, uint32_t numTiles, uint32_t tile
     holder_.assign(numTasks_, -1);
     doneFlag_.assign(numTasks_, 0);
     doneBy_.assign(numTasks_, -1);
+    home_.assign(workers_.size(), {});
 }
 
 int TileScheduler::indexOf(int worker) const {
@@ -110,7 +111,7 @@ void TileScheduler::eraseUnassigned(uint32_t task) {
 }
 
 bool TileScheduler::takeFor(size_t i, uint32_t& task) {
-    if (!pool_.empty()) {  // a lost worker's tasks first, in task order
+    if (!pool_.empty()) {  // dynamic, static: every task; affinity: a lost worker's, in task order
         task = pool_.front();
         pool_.pop_front();
         return true;
@@ -152,31 +153,15 @@ bool TileScheduler::complete(int worker, uint32_t task) {
 
 std::vector<Assignment> TileScheduler::next() {
     std::vector<Assignment> out;
-    if (workers_.empty()) return out;
-    if (schedule_ == Schedule::kAffinity) {
-        bool progress = true;
-        while (progress) {
-            progress = false;
-            for (size_t i = 0; i < workers_.size(); ++i) {
-                uint32_t t = 0;
-                if (outstanding_[i] >= backlog_ || !takeFor(i, t)) continue;
-                holder_[t] = workers_[i];
-                ++outstanding_[i];
-                out.push_back({workers_[i], t});
-                progress = true;
-            }
-        }
-        return out;
-    }
-    // Round-robin over workers so that every backlog fills evenly.
+    // Round-robin over workers so that every backlog fills evenly. Static frames re-issue a lost
+    // worker's tasks at once (there is no backlog to keep).
+    const bool limited = schedule_ != Schedule::kStatic;
     bool progress = true;
-    while (!pool_.empty() && progress) {
+    while (progress) {
         progress = false;
-        for (size_t i = 0; i < workers_.size() && !pool_.empty(); ++i) {
-            // Static frames re-issue a lost worker's tasks at once (there is no backlog to keep).
-            if (schedule_ == Schedule::kDynamic && outstanding_[i] >= backlog_) continue;
-            const uint32_t t = pool_.front();
-            pool_.pop_front();
+        for (size_t i = 0; i < workers_.size(); ++i) {
+            uint32_t t = 0;
+            if ((limited && outstanding_[i] >= backlog_) || !takeFor(i, t)) continue;
             holder_[t] = workers_[i];
             ++outstanding_[i];
             out.push_back({workers_[i], t});

@@ -98,7 +98,7 @@ public:
 
 private:
     int indexOf(int worker) const;
-    bool takeFor(size_t i, uint32_t& task);  // kAffinity: pool, own list, or steal
+    bool takeFor(size_t i, uint32_t& task);  // the pool, else (affinity) own list, else steal
     void eraseUnassigned(uint32_t task);
 
     Schedule schedule_;
@@ -109,7 +109,7 @@ private:
     std::vector<int> holder_;             // per task: rank, -1 = pool/done
     std::vector<uint8_t> doneFlag_;       // per task
     std::deque<uint32_t> pool_;           // unassigned tasks, in order (affinity: a lost worker's)
-    std::vector<std::deque<uint32_t>> home_;  // kAffinity, per workers_ index: home tasks left
+    std::vector<std::deque<uint32_t>> home_;  // per workers_ index; filled under kAffinity only
     std::vector<int> prefer_;             // kAffinity: last frame's doneBy
     std::vector<int> doneBy_;             // per task: the completing rank, -1
     uint32_t done_ = 0;
