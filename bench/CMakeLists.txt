@@ -13,7 +13,7 @@ foreach(src ${VMDSM_BENCH_SOURCES})
   set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)
 endforeach()
 
-# Renderer benchmarks (issue 3 items 7-8, docs/accuracy.md, docs/performance.md): every
+# Renderer benchmarks (docs/accuracy.md, docs/performance.md): every
 # bench/render/<name>.cpp is one program, linked to the renderer and the volume library only.
 if(TARGET vmdsm_render)
   file(GLOB VMDSM_RENDER_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/render/*.cpp)
@@ -27,7 +27,7 @@ if(TARGET vmdsm_render)
   endforeach()
 endif()
 
-# ---- net benchmarks (issue 4, docs/net.md): every bench/net/<name>.cpp is one plain driver
+# ---- net benchmarks (docs/net.md): every bench/net/<name>.cpp is one plain driver
 # linked to the message layer only. Maintained by the net engineer. ----
 if(TARGET vmdsm_net AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/net)
   file(GLOB VMDSM_NET_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/net/*.cpp)

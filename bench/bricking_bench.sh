@@ -1,6 +1,5 @@
 #!/usr/bin/env bash
-# Bricking throughput beside a plain copy of the same file, measured in the same run (issue 2,
-# item 9). Creates a raw uint8 input of --size-gib GiB (default 2; random bytes, so nothing is
+# Bricking throughput beside a plain copy of the same file, measured in the same run. Creates a raw uint8 input of --size-gib GiB (default 2; random bytes, so nothing is
 # compressible and every brick differs) in a temporary directory under --dir, then alternates
 #   copy:  cp INPUT COPY && sync               (coreutils cp: copy_file_range, in the kernel)
 #   cat:   cat INPUT > COPY && sync            (read/write through user space)

@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """
-Comparison runs of the distributed renderer (issue 6; the paper's Tables 2-6, Figures 10-11).
+Comparison runs of the distributed renderer (the paper's Tables 2-6, Figures 10-11).
 
 Runs `vmdsm launch --nodes N -- session ...` on the Richtmyer-Meshkov-like procedural volume with
 every worker's memory budget (owned share + cache) smaller than the volume, for replicated, object
@@ -285,7 +285,7 @@ def parse_bytes(t):
 
 
 if want("targets"):
-    # The three ratios of issue 6 item 7, for every cache budget, each ratio taken within one
+    # The three DSM targets (docs/results.md), for every cache budget, each ratio taken within one
     # repetition (its runs back to back), the repetitions interleaved over the budgets so a
     # slow minute of this shared machine hits every budget alike; medians over repetitions.
     caches = [parse_bytes(c) for c in a.caches.split(",") if c]

@@ -1,4 +1,4 @@
-// The DSM micro-benchmarks (issue 5 item 8), each beside its bare C program measured in the same
+// The DSM micro-benchmarks, each beside its bare C program measured in the same
 // run; the same code runs as `vmdsm bench-dsm`. See src/vmdsm/dsm_bench.h and docs/dsm.md.
 //   dsm_bench [--iters N] [--repeats R] [--only local,remote,object,hits] [--json FILE]
 #include <cstdio>

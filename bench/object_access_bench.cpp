@@ -1,5 +1,5 @@
-// The object DSM's access patterns against the plain pointer, in one process and one run (issue 6
-// item 7, docs/dsm.md "Access patterns"): frames of builtin:fig9 over the Richtmyer–Meshkov-like
+// The object DSM's access patterns against the plain pointer, in one process and one run
+// (docs/dsm.md "Access patterns"): frames of builtin:fig9 over the Richtmyer–Meshkov-like
 // volume rendered on the calling thread with
 //   replicated   volume::PointerAccess over the whole bricked volume (the baseline)
 //   access-1     ObjectAccess1:    acquire + release per voxel corner

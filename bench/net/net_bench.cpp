@@ -1,5 +1,5 @@
-// net_bench: the message layer beside plain blocking TCP, measured in the same run (issue 4,
-// docs/net.md). Per run the driver forks a server process; client (parent) and server (child)
+// net_bench: the message layer beside plain blocking TCP, measured in the same run
+// (docs/net.md). Per run the driver forks a server process; client (parent) and server (child)
 // are pinned according to the placement, then measure in turn:
 //
 //   raw TCP (blocking sockets, TCP_NODELAY, one send()/recv() pair per message):

@@ -1,4 +1,4 @@
-// Accuracy against time of the cell intersection methods (issue 3 item 7, docs/accuracy.md).
+// Accuracy against time of the cell intersection methods (docs/accuracy.md).
 //
 // For each scene (a volume and an isovalue) and each method (method.h) it renders a 512×512
 // Lambertian frame with the real renderer (one TileRenderer over every tile on the calling

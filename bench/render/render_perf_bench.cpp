@@ -1,4 +1,4 @@
-// Performance of the single-node renderer (issue 3 item 8, docs/performance.md): frames per
+// Performance of the single-node renderer (docs/performance.md): frames per
 // second at 512×512 with the macrocell hierarchy against a plain fixed-step ray caster built from
 // the same code, and the cost of each effect relative to Lambertian, all measured in the same run.
 //

@@ -1,6 +1,6 @@
 // The timestep-change phase: a session whose next frame asks for another timestep of a
-// procedural volume (--gen rm) switches the whole cluster to it between two frames (issue 6
-// item 1: camera, isovalue and timestep per frame).
+// procedural volume (--gen rm) switches the whole cluster to it between two frames (camera,
+// isovalue and timestep may change per frame).
 //
 //   supervisor (TimestepChange::run)           each live worker (TimestepFollower::run)
 //   ---------------------------------          ----------------------------------------

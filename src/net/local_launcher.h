@@ -38,7 +38,7 @@ struct LaunchOptions {
     bool prefixOutput = true;
     std::chrono::milliseconds killGrace{3000};
     std::chrono::milliseconds timeout{0};  // 0: none
-    // Added for the cluster's fault tolerance (issue 6): a rank other than 0 that fails does not
+    // Added for the cluster's fault tolerance: a rank other than 0 that fails does not
     // stop the others (the supervisor re-issues its tiles); the exit status is then rank 0's.
     bool keepGoing = false;
 };

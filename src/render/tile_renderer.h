@@ -10,7 +10,7 @@
 //     auto stats = render::renderFrame<MyAccess>(pool, frame,
 //                      [&](unsigned thread) { return MyAccess(...); }, framebuffer);
 //
-// Specialisation (issue 3, "simulate only the effects a scene calls for"): the per-pixel code is
+// Specialisation ("simulate only the effects a scene calls for"): the per-pixel code is
 // TileKernel<A, E>, a template over the effects bitmask E; the constructor (and setFrame) choose
 // the instantiation once, through a function pointer, from frame.effects(). In a kernel without
 // kShadows the shadow code does not exist: RenderCounters::shadowRays stays zero. The method and

@@ -1,4 +1,4 @@
-/* The bare C programs the DSM benchmarks are measured against (issue 5 item 8): the same kernel
+/* The bare C programs the DSM benchmarks are measured against: the same kernel
  * mechanisms with nothing else — no classes, no state machine, no statistics — so the cost our
  * code adds on top is visible. Each function runs one measurement in the calling process and
  * writes every sample (microseconds, measured on the faulting or acquiring thread) to `out`.

@@ -1,4 +1,4 @@
-// The DSM micro-benchmarks behind `vmdsm bench-dsm` and bench/dsm_bench (issue 5 item 8). Each
+// The DSM micro-benchmarks behind `vmdsm bench-dsm` and bench/dsm_bench. Each
 // row measures one of our paths and, in the same run, the bare C program of bare_fault.h doing
 // the same kernel work:
 //   - page fault, local fill (no network): 4 KB and 32 KB units, UFFDIO_COPY with the handler

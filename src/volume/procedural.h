@@ -1,5 +1,5 @@
 // ProceduralVolume: a volume computed brick by brick from a formula, with no file behind it
-// (issue 2 item 5). A DSM node can produce exactly the level-3 bricks it owns; `vmdsm gen`
+//. A DSM node can produce exactly the level-3 bricks it owns; `vmdsm gen`
 // writes all of them into a dataset file. docs/generators.md gives every formula.
 //
 // Kinds (GenSpec::kind):

@@ -1,7 +1,7 @@
-// `vmdsm render` end to end, run as a user would (issue 3): a scene file over a small generated
+// `vmdsm render` end to end, run as a user would: a scene file over a small generated
 // sphere; PNG and EXR with depth and normal channels; the diagnostic views; the counters prove
 // that a disabled effect costs nothing; the same image for any thread count; every bad-input case
-// of issue 3 item 9 exits with status 1, prints one error naming the field and writes no image;
+// exits with status 1, prints one error naming the field and writes no image;
 // --help describes the scene file.
 #include <gtest/gtest.h>
 #include <sys/wait.h>
@@ -162,7 +162,7 @@ TEST_F(RenderCommand, BadInputNamesTheFieldAndExitsWithStatus1) {
         std::string scene;  // "" = the good scene
         std::string args, message;
     };
-    // Issue 3 item 9, one case each (the parser's other cases: tests/render/scene_test.cpp).
+    // Bad scene input, one case each (the parser's other cases: tests/render/scene_test.cpp).
     const Case cases[] = {
         {R"({"dataset": "missing.vmdsm", "isovalue": 0})", "", "dataset: "},
         {R"({"isovalue": 0})", "", "dataset: missing"},

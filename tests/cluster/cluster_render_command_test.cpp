@@ -1,12 +1,12 @@
-// The real `vmdsm` program over a loopback cluster, issue 6:
-//   item 2  `vmdsm render SCENE` launched as a cluster (vmdsm launch, mpirun, a host file) writes
-//           the same image as the one-process render of the scene, in every DSM mode, and only
-//           rank 0 writes it;
-//   item 1  a session whose frames change the timestep of a procedural volume mid-session renders
-//           each frame exactly as a one-process run of that timestep's volume (page and object
-//           DSM, and one process), and the CSV's timestep column follows the frames;
-//   item 6  a rank that never starts is named with its host-file address; Ctrl-C leaves no
-//           process, no shared-memory file and no temporary file behind.
+// The real `vmdsm` program over a loopback cluster:
+//   * `vmdsm render SCENE` launched as a cluster (vmdsm launch, mpirun, a host file) writes
+//     the same image as the one-process render of the scene, in every DSM mode, and only
+//     rank 0 writes it;
+//   * a session whose frames change the timestep of a procedural volume mid-session renders
+//     each frame exactly as a one-process run of that timestep's volume (page and object
+//     DSM, and one process), and the CSV's timestep column follows the frames;
+//   * a rank that never starts is named with its host-file address; Ctrl-C leaves no
+//     process, no shared-memory file and no temporary file behind.
 // Images are compared as EXR (float RGB), exactly.
 #include <gtest/gtest.h>
 
@@ -89,7 +89,7 @@ protected:
     fs::path dir_;
 };
 
-// ---- item 2: vmdsm render over a cluster ------------------------------------------------------
+// ---- vmdsm render over a cluster ------------------------------------------------------
 
 TEST_F(ClusterCommand, RenderOverLaunchEqualsTheOneProcessImageInEveryMode) {
     const std::string scene = makeScene();
@@ -192,7 +192,7 @@ TEST_F(ClusterCommand, RenderOverMpirunEqualsTheOneProcessImage) {
     EXPECT_FALSE(fs::exists(rendezvous)) << "the rendezvous file was left behind";
 }
 
-// ---- item 1: the timestep per frame --------------------------------------------------------------
+// ---- the timestep per frame --------------------------------------------------------------
 
 TEST_F(ClusterCommand, TimestepChangesMidSessionRenderEachFrameAsItsOwnVolume) {
     const std::string camera =
@@ -305,7 +305,7 @@ TEST_F(ClusterCommand, ADatasetFileKeepsItsOneTimestepAndSaysSo) {
         << r.output;
 }
 
-// ---- item 6: start-up and Ctrl-C ---------------------------------------------------------------
+// ---- start-up and Ctrl-C ---------------------------------------------------------------
 
 TEST_F(ClusterCommand, ARankThatNeverStartsIsNamedWithItsAddress) {
     const int p0 = freeLoopbackPort(), p1 = freeLoopbackPort(), p2 = freeLoopbackPort();

@@ -1,4 +1,4 @@
-// Multi-process DSM tests on loopback (issue 5 item 7): 4 processes started with the built-in
+// Multi-process DSM tests on loopback: 4 processes started with the built-in
 // launcher before any DSM exists (never fork after registering a userfaultfd range).
 #include <gtest/gtest.h>
 

@@ -1,5 +1,5 @@
 // The scene file: a full example parses; every kind of bad input is an error naming the file
-// and the field (issue 3 item 9).
+// and the field.
 #include <gtest/gtest.h>
 
 #include <nlohmann/json.hpp>
