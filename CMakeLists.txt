@@ -1,7 +1,7 @@
 cmake_minimum_required(VERSION 3.25)
 project(vmdsm VERSION 0.1.0 LANGUAGES C CXX)
 
-# One target per folder of src/ (see ../shared/DESIGN.md, "Layout"); a folder depends only on
+# One target per folder of src/ (see docs/design.md, "Layout"); a folder depends only on
 # folders before it in: volume -> net -> vmdsm -> render -> cluster -> viewer -> app.
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)

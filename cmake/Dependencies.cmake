@@ -2,7 +2,7 @@
 find_package(Threads REQUIRED)
 find_package(PkgConfig REQUIRED)
 # OpenImageIO's CMake config on Debian 12 points at /usr/include/opencv4 and at tool binaries
-# that may be absent, so it is found through pkg-config instead (DESIGN.md, "Build facts").
+# that may be absent, so it is found through pkg-config instead (docs/design.md, "Build facts").
 pkg_check_modules(OIIO REQUIRED IMPORTED_TARGET OpenImageIO)
 pkg_check_modules(URING REQUIRED IMPORTED_TARGET liburing)
 find_package(glm REQUIRED)

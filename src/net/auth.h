@@ -1,5 +1,5 @@
 // Authentication of a connection: mutual HMAC-SHA256 challenge-response over the shared secret
-// (DESIGN.md, "Net": peers authenticate before any other message counts).
+// (docs/design.md, "Net": peers authenticate before any other message counts).
 //
 //   connector -> acceptor  Hello      magic "VMDSMNET", cluster size, from rank, to rank, purpose,
 //                                     channel index, 32-byte nonce Nc

@@ -1,5 +1,5 @@
 // Bootstrap: who am I (rank), how many are we (size), where is everybody, and which secret
-// proves membership (DESIGN.md, "Launch"). The transport is always our TCP layer; only the way
+// proves membership (docs/design.md, "Launch"). The transport is always our TCP layer; only the way
 // the processes were started differs:
 //
 //   (a) `vmdsm launch --nodes N -- CMD…` (local_launcher.h) sets VMDSM_RANK, VMDSM_SIZE,

@@ -1,4 +1,4 @@
-// Communicator: vmdsm's message layer over TCP (DESIGN.md, "Net"; the paper §3, Figure 3).
+// Communicator: vmdsm's message layer over TCP (docs/design.md, "Net"; the paper §3, Figure 3).
 //
 // WHAT IT OWNS. Per process one Communicator: the connections to every other rank (a full mesh
 // of TCP connections with TCP_NODELAY, each authenticated with the shared secret, auth.h), plus

@@ -1,4 +1,4 @@
-// The wire format of vmdsm's message layer (DESIGN.md, "Net"; the paper §3, Figure 3).
+// The wire format of vmdsm's message layer (docs/design.md, "Net"; the paper §3, Figure 3).
 //
 // A frame is a 16-byte header followed by `length` body bytes. All integers are little-endian.
 //

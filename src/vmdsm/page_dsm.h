@@ -1,5 +1,5 @@
-// PageDsm: the page-based distributed shared memory (DESIGN.md "Page DSM"; the paper's §7 future
-// work after Li 1988). The whole bricked volume is one anonymous mapping registered with
+// PageDsm: the page-based distributed shared memory (docs/design.md "Page DSM"; the paper's §7
+// future work after Li 1988). The whole bricked volume is one anonymous mapping registered with
 // userfaultfd in missing mode; the renderer reads it through plain pointers
 // (volume::PointerAccess over data()), so a hit costs an ordinary load.
 //

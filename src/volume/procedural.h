@@ -12,7 +12,7 @@
 //   "marschner-lobb"  the Marschner–Lobb test function (f_M = 6, α = 0.25) sampled on [−1,1]³,
 //                     voxel i at −1 + 2i/(D−1); range [0,1] as float32, times the type's scale
 //                     (255, 65535, 32767) for integer types.
-//   "rm"              a Richtmyer–Meshkov-like mixing layer (DESIGN.md): entropy-like values low
+//   "rm"              a Richtmyer–Meshkov-like mixing layer (docs/design.md): entropy-like values low
 //                     below a perturbed interface normal to x, high above it, turbulent
 //                     multi-scale structure growing with the timestep 0..270. Seeded.
 //

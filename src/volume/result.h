@@ -1,5 +1,5 @@
 // Result<T>: a value or an error message, for every function that touches the kernel, a file
-// or a socket (DESIGN.md, "Errors"). The message names the file, peer or page and the reason.
+// or a socket (docs/design.md, "Errors"). The message names the file, peer or page and the reason.
 //
 // Thread safety: plain value type. No exceptions are thrown by this header.
 #pragma once

@@ -1,8 +1,8 @@
 // The voxel-access concept: how the renderer reads the 8 corners of a cell, whatever holds the
-// volume (DESIGN.md, "One frame, end to end"). The renderer is a template over an access policy;
-// the same traversal code runs over a plain pointer (replicated store, page DSM: the region is
-// simply memory) and over the object DSM's acquire/release with the paper's access patterns
-// (Access 1: per voxel corner, Access 8: per cell, Access Many: all bricks of the ray segment
+// volume (docs/design.md, "One frame, end to end"). The renderer is a template over an access
+// policy; the same traversal code runs over a plain pointer (replicated store, page DSM: the
+// region is simply memory) and over the object DSM's acquire/release with the paper's access
+// patterns (Access 1: per voxel corner, Access 8: per cell, Access Many: all bricks of the ray segment
 // inside one bottom-level macrocell, §3 Figure 5).
 //
 // A policy object is owned by one render thread (it may keep per-thread state such as counters

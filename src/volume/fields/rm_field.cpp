@@ -1,4 +1,4 @@
-// The Richtmyer–Meshkov-like mixing layer (DESIGN.md "The Richtmyer–Meshkov-like volume",
+// The Richtmyer–Meshkov-like mixing layer (docs/design.md "The Richtmyer–Meshkov-like volume",
 // docs/generators.md "rm"). In voxel coordinates, with S = the largest dimension, τ = t/270:
 //
 //     value = unit · (lo + (hi − lo) · e),   e = clamp(e0 + 4·e0·(1 − e0)·M(x,y,z), 0, 1)
