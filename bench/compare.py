@@ -82,7 +82,7 @@ def run(name, workers=None, extra=(), frames=None, subsample=None, timestep=None
            "--gen", "rm", "--cube", str(a.cube), "--timestep", str(a.timestep if timestep is None else timestep),
            "--width", str(a.size), "--height", str(a.size), "--threads", str(a.threads),
            "--session", session, "--frames-subsample", str(subsample or a.subsample),
-           "--repeat", str(repeat), "--csv", csvp, "--summary-json", sump, "--quiet"]
+           "--repeat", str(repeat), "--csv", csvp, "--summary-file", sump, "--quiet"]
     if frames:
         sub += ["--max-frames", str(frames)]
     sub += list(extra)

@@ -27,17 +27,17 @@ cache=${VMDSM_DEMO_CACHE:-$(( size * size * size / 8 ))}
 mkdir -p "$out"
 volume="$out/rm-${size}-t${timestep}.vmdsm"
 if [ ! -s "$volume" ]; then
-  echo "== vmdsm gen rm --size $size --timestep $timestep -o $volume"
-  ./build/release/vmdsm gen rm --size "$size" --timestep "$timestep" -o "$volume"
+  echo "== vmdsm gen rm --cube $size --timestep $timestep -o $volume"
+  ./build/release/vmdsm gen rm --cube "$size" --timestep "$timestep" -o "$volume"
 fi
 echo "== vmdsm info $volume --isovalue 127.5"
 ./build/release/vmdsm info "$volume" --isovalue 127.5
 rm -rf "$out/frames"
-echo "== vmdsm launch --nodes $nodes -- session --volume $volume --dsm page (builtin:fig9)"
-./build/release/vmdsm launch --nodes "$nodes" -- session --volume "$volume" \
+echo "== vmdsm launch --nodes $nodes -- session --dataset $volume --dsm page (builtin:fig9)"
+./build/release/vmdsm launch --nodes "$nodes" -- session --dataset "$volume" \
   --session builtin:fig9 --frames-subsample "$subsample" --dsm page --cache-bytes "$cache" \
   --width "$image" --height "$image" --threads 2 --quiet \
-  --csv "$out/session.csv" --frames "$out/frames" --frames-every 20 --save-session "$out/session.jsonl" \
+  --csv "$out/session.csv" --frames-dir "$out/frames" --frames-every 20 --save-session "$out/session.jsonl" \
   | sed 's/^\[0\] //'
 echo "== plot"
 "$(command -v /usr/bin/python3 || command -v python3)" bench/plot_session.py "$out/session.csv" "$out/session.png" \

@@ -2,6 +2,7 @@
 
 #include <cmath>
 
+#include "app/deprecated_alias.h"
 #include "app/net_options.h"
 #include "render/image_io.h"
 #include "render/scene.h"
@@ -11,7 +12,8 @@ namespace vmdsm::app {
 
 void addClusterRunOptions(CLI::App* cmd, ClusterCliArgs& a) {
     const char* vg = "Volume";
-    cmd->add_option("--volume", a.volume, "Bricked dataset (.vmdsm) to render")->group(vg);
+    cmd->add_option("--dataset", a.volume, "Bricked dataset (.vmdsm) to render")->group(vg);
+    deprecateAlias(cmd->add_option("--volume", a.volume), cmd->get_name(), "--dataset");
     cmd->add_option("--gen", a.gen,
                     "Procedural volume instead of a file: rm | sphere | torus | marschner-lobb; "
                     "every owner generates its own bricks")
@@ -29,7 +31,7 @@ void addClusterRunOptions(CLI::App* cmd, ClusterCliArgs& a) {
         ->group(vg);
     const char* ig = "Image";
     cmd->add_option("--scene", a.scene,
-                    "Scene file (lights, effects, method, colours; its dataset if no --volume)")
+                    "Scene file (lights, effects, method, colours; its dataset if no --dataset)")
         ->group(ig);
     cmd->add_option("--width", a.width, "Image width")->capture_default_str()->group(ig);
     cmd->add_option("--height", a.height, "Image height")->capture_default_str()->group(ig);
@@ -137,7 +139,7 @@ Result<cluster::RunOptions> makeRunOptions(const ClusterCliArgs& a, render::Scen
     } else if (haveScene) {
         o.volume.file = scene.dataset;
     } else {
-        return fail("no volume: give --volume FILE, --gen KIND or --scene FILE");
+        return fail("no volume: give --dataset FILE, --gen KIND or --scene FILE");
     }
 
     if (haveScene) {

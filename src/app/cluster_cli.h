@@ -18,7 +18,7 @@
 namespace vmdsm::app {
 
 struct ClusterCliArgs {
-    std::string volume;  // dataset file (or the scene's)
+    std::string volume;  // --dataset: the dataset file (or the scene's)
     std::string gen;     // procedural kind ("rm", …)
     std::vector<uint64_t> dims;
     int cube = 0;
@@ -52,7 +52,7 @@ void addClusterRunOptions(CLI::App* cmd, ClusterCliArgs& a);
 void addClusterOnlyOptions(CLI::App* cmd, ClusterCliArgs& a);
 
 // Fills everything but the session and the outputs; loads the scene if one was given (its
-// dataset is the volume unless --volume/--gen says otherwise).
+// dataset is the volume unless --dataset/--gen says otherwise).
 Result<cluster::RunOptions> makeRunOptions(const ClusterCliArgs& a, render::Scene* sceneOut);
 
 }  // namespace vmdsm::app

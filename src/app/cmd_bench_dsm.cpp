@@ -4,6 +4,7 @@
 #include <fstream>
 
 #include "app/commands.h"
+#include "app/deprecated_alias.h"
 #include "vmdsm/dsm_bench.h"
 
 namespace vmdsm::app {
@@ -28,8 +29,9 @@ void addBenchDsmCommand(CLI::App& app, int& exitCode) {
     cmd->add_option("--cpu", o->bench.cpuA, "The faulting thread's CPU ('same core')");
     cmd->add_option("--other-cpu", o->bench.cpuB, "The 'other core'");
     cmd->add_option("--only", o->only, "Comma list of: local, remote, object, hits (default all)");
-    cmd->add_option("--json", o->json, "Also write the rows as JSON to this file");
-    cmd->add_flag("--quiet", o->quiet, "Print only the final table");
+    cmd->add_option("--json-file", o->json, "Also write the rows as JSON to this file");
+    deprecateAlias(cmd->add_option("--json", o->json), "bench-dsm", "--json-file");
+    cmd->add_flag("-q,--quiet", o->quiet, "Print only the final table");
     cmd->callback([o, &exitCode] {
         dsm::DsmBenchOptions b = o->bench;
         if (!o->only.empty()) {

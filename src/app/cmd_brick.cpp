@@ -244,7 +244,7 @@ void addBrickCommand(CLI::App& app, int& exitCode) {
     cmd->add_option("--threads", a->threads, "Bricking threads (default: one per core)");
     auto* nan = cmd->add_option("--nan-to", a->nanTo,
                                 "Store NaN/Inf float voxels as this value (default: refuse them)");
-    cmd->add_flag("--quiet", a->quiet, "Print nothing but errors (no summary, no progress bar)");
+    cmd->add_flag("-q,--quiet", a->quiet, "Print nothing but errors (no summary, no progress bar)");
     cmd->footer(
         "Formats (docs/formats.md): raw (.raw .bin .dat; needs --dims and --type), NRRD (.nrrd "
         ".nhdr; raw, gzip, ascii encodings), MetaImage (.mhd .mha), NIfTI-1 (.nii .nii.gz "

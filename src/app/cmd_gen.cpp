@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "app/commands.h"
+#include "app/deprecated_alias.h"
 #include "volume/bricked_volume.h"
 #include "volume/generate.h"
 #include "volume/iso_complexity.h"
@@ -28,7 +29,7 @@ namespace {
 struct GenArgs {
     std::string kind = "rm", output, type;
     std::vector<uint64_t> dims, levels;
-    uint64_t size = 0;
+    uint64_t size = 0;  // --cube
     int timestep = volume::kMaxTimestep;
     uint64_t seed = 1;
     unsigned threads = 0;
@@ -264,7 +265,8 @@ void addGenCommand(CLI::App& app, int& exitCode) {
                                  "Dimensions X Y Z (rm: the interface is normal to x, the "
                                  "paper's 1920 axis)")
                      ->expected(3);
-    cmd->add_option("--size", a->size, "Cube of N^3 voxels (default 256)")->excludes(dims);
+    cmd->add_option("--cube", a->size, "A cube of N^3 voxels (default 256)")->excludes(dims);
+    deprecateAlias(cmd->add_option("--size", a->size)->excludes(dims), "gen", "--cube");
     cmd->add_option("--type", a->type,
                     "Voxel type: uint8, uint16, int16, float32 (default uint8; float32 for "
                     "marschner-lobb)");
@@ -291,7 +293,7 @@ void addGenCommand(CLI::App& app, int& exitCode) {
                   "Also print isosurface complexity measures (without -o: in memory only)");
     cmd->add_option("--isovalue", a->isovalue, "Isovalue for --stats (default: the kind's own)");
     cmd->add_flag("--json", a->json, "Print --stats as JSON (implies --stats)");
-    cmd->add_flag("--quiet", a->quiet, "Print nothing but errors (and --stats)");
+    cmd->add_flag("-q,--quiet", a->quiet, "Print nothing but errors (and --stats)");
     cmd->footer(
         "Kinds (docs/generators.md): rm, the stand-in for the paper's Richtmyer-Meshkov data "
         "(1920 x 2048 x 2048 uint8 at full size): a near-planar interface at --timestep 0, a "
@@ -302,11 +304,11 @@ void addGenCommand(CLI::App& app, int& exitCode) {
         "stderr only when it is a terminal. Errors name the flag or file and the reason; exit "
         "status 1.\n"
         "Examples:\n"
-        "  vmdsm gen rm --size 256 --timestep 270 -o rm.vmdsm\n"
+        "  vmdsm gen rm --cube 256 --timestep 270 -o rm.vmdsm\n"
         "  vmdsm gen rm --dims 1920 2048 2048 --timestep 0 -o /big/rm-t0.vmdsm\n"
-        "  vmdsm gen sphere --size 128 --type float32 --radius 40 -o sphere.vmdsm\n"
-        "  vmdsm gen ml --size 41 -o ml.vmdsm\n"
-        "  vmdsm gen rm --size 256 --timestep 90 --stats     (complexity measures, in memory)");
+        "  vmdsm gen sphere --cube 128 --type float32 --radius 40 -o sphere.vmdsm\n"
+        "  vmdsm gen ml --cube 41 -o ml.vmdsm\n"
+        "  vmdsm gen rm --cube 256 --timestep 90 --stats     (complexity measures, in memory)");
     cmd->callback([a, &exitCode] {
         if (a->json) a->stats = true;
         exitCode = runGen(*a);

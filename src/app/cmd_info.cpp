@@ -80,8 +80,8 @@ void addInfoCommand(CLI::App& app, int& exitCode) {
     auto path = std::make_shared<std::string>();
     auto json = std::make_shared<bool>(false);
     auto iso = std::make_shared<double>(0);
-    cmd->add_option("DATASET", *path, "Bricked dataset file (.vmdsm)")->required();
-    cmd->add_flag("--json", *json, "Print the raw JSON header");
+    cmd->add_option("DATASET,--dataset", *path, "Bricked dataset file (.vmdsm)")->required();
+    cmd->add_flag("--json", *json, "Print the raw JSON header on stdout");
     auto* isoOpt = cmd->add_option("--isovalue", *iso,
                                    "Also report the share of macrocells that span this isovalue");
     cmd->footer(

@@ -14,6 +14,7 @@
 
 #include "app/cluster_cli.h"
 #include "app/commands.h"
+#include "app/deprecated_alias.h"
 #include "render/image_io.h"
 #include "render/scene.h"
 #include "render/tile_renderer.h"
@@ -27,7 +28,7 @@ namespace fs = std::filesystem;
 
 struct RenderOptions {
     std::string scene, output, dataset, method, view, effects, projection;
-    int width = 0, height = 0, tile = 0, frames = 1;
+    int width = 0, height = 0, tile = 0, repeat = 1;
     unsigned threads = 0;
     bool exr = false, noMacrocells = false;
     std::vector<double> isovalues, eye, target, up;
@@ -118,7 +119,7 @@ std::string exrPathFor(const std::string& out) {
 // `vmdsm render` launched as a cluster (vmdsm launch, mpirun, a host file): the same image,
 // rendered by the workers of cluster::runCluster as a one-frame session of the scene (its
 // camera, isovalues, effects, method, view and image size, after the command line's
-// overrides); rank 0 writes it. --threads is per worker (default 2), --frames renders the frame
+// overrides); rank 0 writes it. --threads is per worker (default 2), --repeat renders the frame
 // that many times.
 int runRenderOnCluster(const RenderOptions& o, render::Scene scene) {
     ClusterCliArgs a = o.cluster;
@@ -133,7 +134,7 @@ int runRenderOnCluster(const RenderOptions& o, render::Scene scene) {
     SessionOutputs out;
     out.sessionSpec = "scene";
     out.output = o.output;
-    out.repeat = std::max(1, o.frames);
+    out.repeat = std::max(1, o.repeat);
     if (o.exr) out.auxOutput = fs::path(o.output).extension() == ".exr" ? o.output : exrPathFor(o.output);
     return runSessionCommand(a, out);
 }
@@ -173,7 +174,7 @@ int runRender(const RenderOptions& o) {
     render::Framebuffer fb(f.width, f.height);
     std::vector<double> times, cpuTimes;
     render::FrameStats last;
-    for (int i = 0; i < std::max(1, o.frames); ++i) {
+    for (int i = 0; i < std::max(1, o.repeat); ++i) {
         auto stats = volume::dispatchVoxel(vol->layout().voxelType(), [&](auto tag) {
             using T = decltype(tag);
             return render::renderFrame<volume::PointerAccess<T>>(
@@ -246,7 +247,7 @@ const char* const kRenderOutputHelp =
     "  vmdsm render scene.json -o out.png\n"
     "  vmdsm render scene.json -o out.png --exr --view tiles+bricks --threads 4\n"
     "  vmdsm render scene.json -o out.png --effects phong,shadows --isovalue 40,90\n"
-    "  vmdsm render scene.json -o base.png --method sampled:0.5 --no-macrocells --frames 5\n"
+    "  vmdsm render scene.json -o base.png --method sampled:0.5 --no-macrocells --repeat 5\n"
     "  vmdsm render scene.json -o mip.png --effects mip";
 
 void addRenderCommand(CLI::App& app, int& exitCode) {
@@ -283,8 +284,10 @@ void addRenderCommand(CLI::App& app, int& exitCode) {
                   "(N.X, N.Y, N.Z) and mask channels");
     cmd->add_flag("--no-macrocells", o->noMacrocells,
                   "Walk every cell (the plain ray caster baseline)");
-    cmd->add_option("--frames", o->frames, "Render the frame N times and report the median")
+    cmd->add_option("--repeat", o->repeat, "Render the frame N times and report the median")
         ->check(CLI::Range(1, 100000));
+    deprecateAlias(cmd->add_option("--frames", o->repeat)->check(CLI::Range(1, 100000)), "render",
+                   "--repeat");
     cmd->add_flag("-q,--quiet", o->cluster.quiet, "Cluster runs: less logging");
     addClusterOnlyOptions(cmd, o->cluster);
     auto* threads = cmd->get_option("--threads");

@@ -6,6 +6,7 @@
 
 #include "app/cluster_cli.h"
 #include "app/commands.h"
+#include "app/deprecated_alias.h"
 
 namespace vmdsm::app {
 
@@ -26,18 +27,23 @@ void addSessionCommand(CLI::App& app, int& exitCode) {
                     "Render every frame R times (the paper's steady-state run: 20)")
         ->capture_default_str();
     cmd->add_option("--csv", out->csv, "Per-frame statistics (CSV; '-' for stdout)");
-    cmd->add_option("--frames", out->framesDir, "Write frames into this directory");
+    cmd->add_option("--frames-dir", out->framesDir, "Write frames into this directory");
     cmd->add_option("--frames-every", out->framesEvery, "... every k-th session frame")
         ->capture_default_str();
-    cmd->add_option("--frame-format", out->framesExt, "png | exr")->capture_default_str();
+    cmd->add_option("--frames-format", out->framesExt, "png | exr")->capture_default_str();
+    deprecateAlias(cmd->add_option("--frames", out->framesDir), "session", "--frames-dir");
+    deprecateAlias(cmd->add_option("--frame-format", out->framesExt), "session",
+                   "--frames-format");
     cmd->add_option("-o,--output", out->output, "Write the last frame here");
     cmd->add_option("--save-session", out->saveSession,
                     "Write the session replayed (after subsampling) as JSON lines");
-    cmd->add_option("--summary-json", out->summaryJson, "Write the run's summary as JSON");
+    cmd->add_option("--summary-file", out->summaryJson, "Write the run's summary as JSON");
+    deprecateAlias(cmd->add_option("--summary-json", out->summaryJson), "session",
+                   "--summary-file");
     addClusterRunOptions(cmd, *a);
     cmd->footer(
         "Example: vmdsm launch --nodes 5 -- session --gen rm --cube 256 --dsm page "
-        "--cache-bytes 8M --csv stats.csv --frames out --frames-every 20");
+        "--cache-bytes 8M --csv stats.csv --frames-dir out --frames-every 20");
     cmd->callback([a, out, &exitCode] { exitCode = runSessionCommand(*a, *out); });
 }
 

@@ -326,7 +326,8 @@ void addViewCommand(CLI::App& app, int& exitCode) {
         "view", "Interactive viewer in the browser: serves a page with the live frame stream, "
                 "camera, isovalue, effects and statistics (docs/viewer.md)");
     auto a = std::make_shared<ViewArgs>();
-    cmd->add_option("DATASET", a->dataset, "Bricked dataset file (.vmdsm); or give --gen KIND");
+    cmd->add_option("DATASET,--dataset", a->dataset,
+                    "Bricked dataset file (.vmdsm); or give --gen KIND");
     cmd->add_option("--bind", a->bind, "IP address to listen on (loopback unless you mean otherwise)")
         ->capture_default_str();
     cmd->add_option("--port", a->port, "TCP port; 0 picks a free one (printed)")
