@@ -9,6 +9,8 @@ find_package(glm REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(ZLIB REQUIRED)
+# Importers (src/volume/importers): libtiff for TIFF stacks.
+find_package(TIFF REQUIRED)
 # libcrypto's HMAC-SHA256 authenticates peers (src/net/auth.h).
 find_package(OpenSSL REQUIRED COMPONENTS Crypto)
 if(VMDSM_BUILD_TESTS)

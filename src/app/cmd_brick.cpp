@@ -219,13 +219,14 @@ int runBrick(const BrickArgs& a, bool nanToGiven) {
 void addBrickCommand(CLI::App& app, int& exitCode) {
     auto* cmd = app.add_subcommand(
         "brick",
-        "Import a volume (raw, NRRD, MetaImage, NIfTI-1, VTK legacy, MRC/CCP4) into a bricked "
-        "dataset, out of core and multi-threaded");
+        "Import a volume (raw, NRRD, MetaImage, NIfTI-1, VTK legacy, MRC/CCP4, TIFF stack) into a "
+        "bricked dataset, out of core and multi-threaded");
     auto a = std::make_shared<BrickArgs>();
-    cmd->add_option("INPUT", a->input, "Input volume file")->required();
+    cmd->add_option("INPUT", a->input, "Input volume file (or a directory of TIFF slices)")
+        ->required();
     cmd->add_option("-o,--output", a->output, "Output bricked dataset (.vmdsm)")->required();
     cmd->add_option("--format", a->format, "Input format (default: from the name, else the contents)")
-        ->check(CLI::IsMember({"auto", "raw", "nrrd", "mhd", "nifti", "vtk", "mrc"}));
+        ->check(CLI::IsMember({"auto", "raw", "nrrd", "mhd", "nifti", "vtk", "mrc", "tiff"}));
     cmd->add_option("--dims", a->dims, "Raw input: X Y Z (x fastest in the file)")->expected(3);
     cmd->add_option("--type", a->type,
                     "Raw input: voxel type uint8|uint16|int16|float32 (also int8, int32, uint32, "
@@ -248,9 +249,10 @@ void addBrickCommand(CLI::App& app, int& exitCode) {
     cmd->footer(
         "Formats (docs/formats.md): raw (.raw .bin .dat; needs --dims and --type), NRRD (.nrrd "
         ".nhdr; raw, gzip, ascii encodings), MetaImage (.mhd .mha), NIfTI-1 (.nii .nii.gz "
-        ".hdr/.img), VTK legacy structured points (.vtk), MRC/CCP4 (.mrc .map .ccp4); raw, NIfTI and "
-        "MRC files may be gzipped whole (.gz). The format comes from the name, else from the "
-        "first bytes.\n"
+        ".hdr/.img), VTK legacy structured points (.vtk), MRC/CCP4 (.mrc .map .ccp4), TIFF stacks "
+        "(.tif .tiff: a multi-page file, or a directory of one-page files taken in natural name "
+        "order; 8/16/32-bit integer or float grey-scale); raw, NIfTI and MRC files may be gzipped "
+        "whole (.gz). The format comes from the name, else from the first bytes.\n"
         "Memory: --memory bounds the whole process (default 1G, suffixes K M G T), whatever the "
         "input size; the bricker says before it writes anything if the bound is too small.\n"
         "Output: written as OUTPUT.tmp-PID-N and renamed when complete, so a failed or "
@@ -262,6 +264,7 @@ void addBrickCommand(CLI::App& app, int& exitCode) {
         "  vmdsm brick head.raw --dims 64 64 93 --type int16 --endian big --spacing 3.2 3.2 1.5 "
         "-o head.vmdsm\n"
         "  vmdsm brick density.mrc --nan-to 0 --memory 256M --threads 4 -o density.vmdsm\n"
+        "  vmdsm brick slices/ --spacing 0.5 0.5 2 -o stack.vmdsm   (a directory of .tif files)\n"
         "See docs/bricking.md for how it works and what it costs.");
     cmd->callback([a, nan, &exitCode] { exitCode = runBrick(*a, nan->count() > 0); });
 }

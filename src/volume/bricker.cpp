@@ -391,7 +391,7 @@ Result<MacrocellGrid> Bricker::run(VoxelStream& stream, uint64_t& mapped) {
     swap_ = sampleSize(src_.sampleType) > 1 &&
             (stream.byteOrder() == ByteOrder::kLittle) != (std::endian::native == std::endian::little);
     slabs_.resize(plan_.slabBuffers);
-    bool mapMode = opt_.mapInput && src_.compression == Compression::kNone &&
+    bool mapMode = opt_.mapInput && !src_.decoder && src_.compression == Compression::kNone &&
                    src_.encoding == Encoding::kBinary;
     if (mapMode) {
         mapFd_ = ::open(src_.dataPath.c_str(), O_RDONLY | O_CLOEXEC);
@@ -746,7 +746,7 @@ Result<MemoryPlan> planMemory(const ImportSource& src, const BrickLayout& layout
     // Macrocells: level 0 twice (accumulated z slowest, then transposed into the stored order
     // once the slabs are freed) and the levels above once; the grid is written level by level.
     p.fixedBytes = std::max(programBytes, kProgramAllowance) + kStreamAllowance +
-                   tableBytes(layout) + 2 * macrocellBytes(src.dims, macrocell) +
+                   src.decoderBytes + tableBytes(layout) + 2 * macrocellBytes(src.dims, macrocell) +
                    uint64_t(std::max(1u, threads)) * scratchBytes(layout, macrocell) + kHeaderReserve;
     if (p.fixedBytes + 2 * p.slabBytes <= budget) {
         p.slabBuffers = 2;

@@ -12,9 +12,10 @@
 // fewer; the mapped pages are counted like a buffer). The workers also accumulate the finest
 // macrocell level from the slabs, so the output is never read back or mapped. Everything the
 // process allocates (slabs, per-thread brick buffers, macrocells, address tables, decompressor
-// state, plus an allowance for the program itself, BrickerOptions::programBytes)
-// is planned up front against BrickerOptions::memoryBytes, whatever the input size; if even one
-// slab does not fit, brickVolume fails before touching the output and says how much is needed.
+// or format decoder state (ImportSource::decoderBytes), plus an allowance for the program itself,
+// BrickerOptions::programBytes) is planned up front against BrickerOptions::memoryBytes, whatever
+// the input size; if even one slab does not fit, brickVolume fails before touching the output and
+// says how much is needed.
 //
 // Float data: NaN and ±Inf are refused, naming the first offending voxel in file order, unless
 // nanTo is set, in which case they are stored as that value and counted. int32/uint32 samples

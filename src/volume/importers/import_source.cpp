@@ -95,6 +95,13 @@ nlohmann::json ImportSource::toJson() const {
         {"stream_skip", streamSkip},
         {"spacing", {spacing[0], spacing[1], spacing[2]}},
     };
+    if (decoder) {
+        j["encoding"] = "decoded";
+        j["decoder"] = codec;
+        j.erase("file_offset");
+        j.erase("stream_skip");
+        j.erase("compression");
+    }
     if (!notes.empty()) j["notes"] = notes;
     return j;
 }
@@ -110,12 +117,17 @@ std::string ImportSource::describe() const {
     s += std::to_string(dims[2]);
     s += ' ';
     s += sampleTypeName(sampleType);
-    if (sampleSize(sampleType) > 1 && encoding == Encoding::kBinary) {
+    if (sampleSize(sampleType) > 1 && encoding == Encoding::kBinary && !decoder) {
         s += ' ';
         s += byteOrderName(byteOrder);
     }
     if (encoding == Encoding::kAscii) s += " ascii";
-    if (compression == Compression::kGzip) s += " compressed";
+    if (compression == Compression::kGzip && !decoder) s += " compressed";
+    if (decoder && !codec.empty()) {
+        s += " (";
+        s += codec;
+        s += ')';
+    }
     if (sampleTypeName(sampleType) != voxelTypeName(voxelType())) {
         s += " (stored as ";
         s += voxelTypeName(voxelType());
@@ -162,6 +174,7 @@ Status validateSource(const ImportSource& s) {
         if (!std::isfinite(s.spacing[a]) || s.spacing[a] <= 0)
             return fail(who, ": spacing along ", kAxis[a], " is ", s.spacing[a],
                         " (must be a positive number)");
+    if (s.decoder) return {};  // the importer has checked its files; the decoder checks the data
 
     struct stat st {};
     if (::stat(s.dataPath.c_str(), &st) != 0)

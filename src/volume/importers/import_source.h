@@ -12,17 +12,25 @@
 //                 vox_offset, a gzip NRRD's "byte skip"); always 0 for uncompressed data
 //   compression   none, or a gzip/zlib stream (the header of the stream tells which)
 //   encoding      binary samples in `byteOrder`, or ASCII numbers separated by blanks
+//   decoder       for formats whose voxels are not one byte stream of one file (TIFF pages,
+//                 HDF5 chunks, DICOM slices, VTK XML blocks): opens a ByteSource that delivers
+//                 the dims × type sample bytes in file order and in `byteOrder`, decoded by the
+//                 format's library; dataPath, fileOffset, streamSkip, compression and encoding
+//                 are then descriptive only. decoderBytes is the most memory the decoder holds
+//                 at once (its buffers and the library's), counted in the bricker's memory plan.
 //
 // Sample types are those found in files; SampleType → VoxelType (storedType) is the type kept
 // in the bricked volume: int8 is widened to int16 (exact), int32/uint32 become float32 when every
 // value is exactly representable (checked voxel by voxel while bricking), float64 becomes float32
 // (rounded; finite values beyond float32's range are refused).
 //
-// Plain value type.
+// Plain value type (a decoder is a copyable factory; each call opens a new ByteSource).
 #pragma once
 
 #include <array>
 #include <cstdint>
+#include <functional>
+#include <memory>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -31,6 +39,7 @@
 #include <nlohmann/json.hpp>
 
 #include "volume/brick_layout.h"
+#include "volume/importers/byte_source.h"
 #include "volume/result.h"
 
 namespace vmdsm::volume {
@@ -50,8 +59,10 @@ enum class Encoding : uint8_t { kBinary, kAscii };
 
 std::string_view byteOrderName(ByteOrder b);
 
+using DecoderFactory = std::function<Result<std::unique_ptr<ByteSource>>()>;
+
 struct ImportSource {
-    std::string format;      // "raw", "nrrd", "metaimage", "nifti", "vtk", "mrc"
+    std::string format;      // "raw", "nrrd", "metaimage", "nifti", "vtk", "mrc", "tiff", ...
     std::string headerPath;  // the file the description was read from
     std::string dataPath;    // the file holding the voxels
     Dims3 dims{};
@@ -64,6 +75,9 @@ struct ImportSource {
     // True where the format allows more bytes after the voxels (VTK: further attributes).
     bool trailingAllowed = false;
     std::array<double, 3> spacing{1.0, 1.0, 1.0};
+    DecoderFactory decoder;    // empty: the voxels are read from dataPath as described above
+    uint64_t decoderBytes = 0;
+    std::string codec;         // what the decoder reads, for describe(): "libtiff, 12 pages"
     // Facts the user should know: fields read but not applied (NIfTI scl_slope, orientation),
     // conversions (int8 → int16). Stored in the dataset's provenance.
     std::vector<std::string> notes;
@@ -79,7 +93,7 @@ struct ImportSource {
 
 // Checks what every importer needs before it returns: each dim ≥ 1 and within BrickLayout's
 // limits (the product computed without overflow), a usable spacing, and, for uncompressed binary
-// data, the data file's size against fileOffset + dims × type: shorter is "truncated", longer
+// data without a decoder, the data file's size against fileOffset + dims × type: shorter is "truncated", longer
 // (unless trailingAllowed) is "wrong dims or type". Errors name dataPath or headerPath.
 Status validateSource(const ImportSource& s);
 

@@ -17,6 +17,7 @@ std::optional<InputFormat> parseInputFormat(std::string_view name) {
     if (n == "nifti" || n == "nii") return InputFormat::kNifti;
     if (n == "vtk") return InputFormat::kVtk;
     if (n == "mrc" || n == "ccp4" || n == "map") return InputFormat::kMrc;
+    if (n == "tiff" || n == "tif") return InputFormat::kTiff;
     return std::nullopt;
 }
 
@@ -29,6 +30,7 @@ std::string_view inputFormatName(InputFormat f) {
         case InputFormat::kNifti: return "nifti";
         case InputFormat::kVtk: return "vtk";
         case InputFormat::kMrc: return "mrc";
+        case InputFormat::kTiff: return "tiff";
     }
     return "unknown";
 }
@@ -36,7 +38,16 @@ std::string_view inputFormatName(InputFormat f) {
 Result<InputFormat> detectFormat(const std::string& path) {
     std::error_code ec;
     if (!std::filesystem::exists(path, ec)) return fail(path, ": no such file");
-    if (std::filesystem::is_directory(path, ec)) return fail(path, ": is a directory, not a file");
+    if (std::filesystem::is_directory(path, ec)) {
+        // A directory is a stack of slices: which kind, from the names of the files in it.
+        for (std::filesystem::directory_iterator it(path, ec), end; !ec && it != end;
+             it.increment(ec)) {
+            const std::string n = text::lower(it->path().filename().string());
+            if (text::endsWith(n, ".tif") || text::endsWith(n, ".tiff")) return InputFormat::kTiff;
+        }
+        return fail(path, ": is a directory without .tif/.tiff files (a directory is read as a "
+                          "TIFF stack)");
+    }
     std::string name = text::lower(std::filesystem::path(path).filename().string());
     if (text::endsWith(name, ".gz")) name.resize(name.size() - 3);
     struct Ext {
@@ -50,6 +61,7 @@ Result<InputFormat> detectFormat(const std::string& path) {
         {".vtk", InputFormat::kVtk},    {".mrc", InputFormat::kMrc},
         {".mrcs", InputFormat::kMrc},   {".map", InputFormat::kMrc},
         {".ccp4", InputFormat::kMrc},   {".raw", InputFormat::kRaw},
+        {".tif", InputFormat::kTiff},   {".tiff", InputFormat::kTiff},
         {".bin", InputFormat::kRaw},    {".dat", InputFormat::kRaw},
     };
     for (const Ext& e : kExt)
@@ -70,6 +82,11 @@ Result<InputFormat> detectFormat(const std::string& path) {
             return InputFormat::kNifti;
     }
     if (h.size() >= 212 && std::memcmp(h.data() + 208, "MAP ", 4) == 0) return InputFormat::kMrc;
+    if (h.size() >= 4 && (std::memcmp(h.data(), "II*\0", 4) == 0 ||
+                          std::memcmp(h.data(), "MM\0*", 4) == 0 ||
+                          std::memcmp(h.data(), "II+\0", 4) == 0 ||
+                          std::memcmp(h.data(), "MM\0+", 4) == 0))
+        return InputFormat::kTiff;
     for (const char* key : {"ObjectType", "NDims"})
         if (text::startsWith(h, key)) return InputFormat::kMetaImage;
     return fail(path, ": cannot tell the file format from its name or contents; pass --format "
@@ -109,6 +126,7 @@ Result<ImportSource> importVolume(const std::string& path, InputFormat f,
         case InputFormat::kNifti: return importNifti(path);
         case InputFormat::kVtk: return textHeader(importVtk(path));
         case InputFormat::kMrc: return importMrc(path);
+        case InputFormat::kTiff: return importTiff(path);
         default: break;
     }
     return fail(path, ": unknown format");

@@ -20,6 +20,10 @@
 //   MRC/CCP4   modes 0 (int8; uint8 for IMOD files without the signed flag), 1, 2, 6, either
 //              byte order (machine stamp), extended header (NSYMBT) skipped, axis order
 //              MAPC/MAPR/MAPS = 1,2,3 only; .mrc.gz too.
+//   TIFF       libtiff: a multi-page file (pages = z-slices) or a directory of single-page
+//              .tif/.tiff files (natural name order); one sample per pixel, 8/16/32-bit
+//              integers, 32/64-bit floats; strips or tiles, any codec libtiff decodes; decoded
+//              page by page (ImportSource::decoder).
 //
 // Pure functions of the files they read; safe from any thread.
 #pragma once
@@ -46,13 +50,17 @@ Result<ImportSource> importMetaImage(const std::string& path);
 Result<ImportSource> importNifti(const std::string& path);
 Result<ImportSource> importVtk(const std::string& path);
 Result<ImportSource> importMrc(const std::string& path);
+// `path`: a multi-page TIFF file, or a directory of TIFF files.
+Result<ImportSource> importTiff(const std::string& path);
 
-enum class InputFormat { kAuto, kRaw, kNrrd, kMetaImage, kNifti, kVtk, kMrc };
-// "auto", "raw", "nrrd", "mhd" (or "mha", "metaimage"), "nifti", "vtk", "mrc" (or "ccp4").
+enum class InputFormat { kAuto, kRaw, kNrrd, kMetaImage, kNifti, kVtk, kMrc, kTiff };
+// "auto", "raw", "nrrd", "mhd" (or "mha", "metaimage"), "nifti", "vtk", "mrc" (or "ccp4"),
+// "tiff" (or "tif").
 std::optional<InputFormat> parseInputFormat(std::string_view name);
 std::string_view inputFormatName(InputFormat f);
 // The format of `path`: from its name (.nrrd .nhdr .mhd .mha .nii .nii.gz .hdr .vtk .mrc .map
-// .ccp4 .mrcs .raw ...), else from its first bytes. Fails, naming the file, if neither tells.
+// .ccp4 .mrcs .tif .tiff .raw ...), else from its first bytes; a directory from the files in it
+// (.tif/.tiff: a TIFF stack). Fails, naming the file, if neither tells.
 Result<InputFormat> detectFormat(const std::string& path);
 
 // Detects the format if `f` is kAuto (raw when `raw` is given) and runs its importer. Raw needs

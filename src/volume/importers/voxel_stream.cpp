@@ -297,6 +297,13 @@ Result<std::unique_ptr<ByteSource>> openBytes(const ImportSource& s, InflateSour
 Result<std::unique_ptr<VoxelStream>> VoxelStream::open(const ImportSource& s) {
     std::unique_ptr<VoxelStream> vs(new VoxelStream());
     vs->s_ = s;
+    if (s.decoder) {
+        auto d = s.decoder();
+        if (!d) return d.error();
+        vs->src_ = std::move(d.value());
+        vs->order_ = s.byteOrder;
+        return vs;
+    }
     InflateSource* inflater = nullptr;
     auto bytes = openBytes(s, &inflater);
     if (!bytes) return bytes.error();
@@ -345,6 +352,16 @@ Status VoxelStream::read(void* dst, uint64_t n) {
 }
 
 Status VoxelStream::finish() {
+    if (s_.decoder) {  // one more sample (8 bytes: any type) would be one too many
+        uint8_t extra[8];
+        auto r = src_->readSome(extra, sizeof extra);
+        if (!r) return r.error();
+        if (*r != 0)
+            return fail(s_.headerPath, ": size mismatch: the data holds more than the ",
+                        s_.dims[0], " x ", s_.dims[1], " x ", s_.dims[2], " ",
+                        sampleTypeName(s_.sampleType), " voxels the header gives");
+        return {};
+    }
     if (s_.encoding == Encoding::kAscii) {
         auto* a = static_cast<AsciiSource*>(src_.get());
         auto more = a->moreTokens();
@@ -371,6 +388,26 @@ Status VoxelStream::finish() {
                     sampleTypeName(s_.sampleType), " needs (", s_.dataBytes(),
                     " bytes); wrong dims, type or offset?");
     return {};
+}
+
+Result<std::unique_ptr<ByteSource>> openFileRange(const std::string& path, uint64_t begin,
+                                                  uint64_t end) {
+    auto fd = openRead(path);
+    if (!fd) return fd.error();
+    struct stat st {};
+    if (::fstat(*fd, &st) != 0) {
+        const int e = errno;
+        ::close(*fd);
+        return fail(path, ": cannot stat: ", std::strerror(e));
+    }
+    end = std::min<uint64_t>(end, uint64_t(st.st_size));
+    if (begin > end) begin = end;
+    return std::unique_ptr<ByteSource>(std::make_unique<FileSource>(path, *fd, begin, end));
+}
+
+std::unique_ptr<ByteSource> asciiSamples(const std::string& path, std::unique_ptr<ByteSource> in,
+                                         SampleType type) {
+    return std::make_unique<AsciiSource>(path, std::move(in), type);
 }
 
 bool looksGzip(const std::string& path) {

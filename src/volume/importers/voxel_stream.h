@@ -1,9 +1,11 @@
 // VoxelStream: the voxels of an ImportSource, read once, front to back, in file order.
 //
-// Below it sit three byte sources: a file read with large preads (uncompressed data), a zlib
+// Below it sit three byte sources (byte_source.h): a file read with large preads (uncompressed data), a zlib
 // inflater that streams gzip or zlib data in 1 MiB input chunks (concatenated gzip members
 // included), and an ASCII number parser that turns text into binary samples of the source's
-// type (native byte order). Nothing is ever read whole into memory.
+// type (native byte order). Nothing is ever read whole into memory. A source with a decoder
+// (ImportSource::decoder: TIFF, VTK XML, HDF5, DICOM) reads through the decoder's ByteSource
+// instead.
 //
 // read() delivers exactly the bytes asked for or fails with the file's name and how far the data
 // got ("truncated: the data ends after N of M voxel bytes"). finish() is called after the last
@@ -17,19 +19,11 @@
 #include <memory>
 #include <string>
 
+#include "volume/importers/byte_source.h"
 #include "volume/importers/import_source.h"
 #include "volume/result.h"
 
 namespace vmdsm::volume {
-
-// A sequential source of bytes. readSome returns 0 only at the end of the data.
-class ByteSource {
-public:
-    virtual ~ByteSource() = default;
-    virtual Result<uint64_t> readSome(void* dst, uint64_t n) = 0;
-    // Bytes taken from the underlying file so far (compressed bytes for an inflater).
-    virtual uint64_t inputBytes() const = 0;
-};
 
 class VoxelStream {
 public:
@@ -52,6 +46,14 @@ private:
     uint64_t done_ = 0;
     ByteOrder order_ = ByteOrder::kLittle;
 };
+
+// Building blocks for decoders (ImportSource::decoder), the same sources VoxelStream uses:
+// bytes [begin, end) of a file read with large preads, and whitespace-separated ASCII numbers
+// from `in` delivered as binary samples of `type` in native byte order (errors name `path`).
+Result<std::unique_ptr<ByteSource>> openFileRange(const std::string& path, uint64_t begin,
+                                                  uint64_t end);
+std::unique_ptr<ByteSource> asciiSamples(const std::string& path, std::unique_ptr<ByteSource> in,
+                                         SampleType type);
 
 // The first maxBytes of a file after decompression if it is gzip/zlib (detected from its first
 // bytes), else as stored; *compressed tells which. For binary headers (NIfTI, MRC).

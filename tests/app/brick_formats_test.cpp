@@ -1,0 +1,113 @@
+// `vmdsm brick` on the library-decoded formats (TIFF stacks, ...) end to end, as a user runs
+// it: a good input bricks and reads back; bad input exits with status 1, prints one error line
+// naming the file and the reason, and leaves nothing in the output directory. The files are
+// written by small writers here (the library tests in tests/volume use the libraries' own).
+#include <gtest/gtest.h>
+
+#include <cstring>
+#include <string>
+#include <vector>
+
+#include "command_runner.h"
+#include "volume/bricked_volume.h"
+
+namespace vmdsm::volume {
+namespace {
+
+using namespace apptest;  // command_runner.h
+namespace fs = std::filesystem;
+
+// A little-endian, uncompressed, one-strip-per-page uint8 TIFF with `pages` pages of X x Y;
+// voxel (x, y, z) = (x + 2y + 5z + seed) mod 256.
+std::string tiffBytes(uint32_t X, uint32_t Y, uint32_t pages, uint32_t seed = 0) {
+    std::string b = std::string("II*\0", 4);
+    auto u16 = [&](uint16_t v) { b.append(reinterpret_cast<const char*>(&v), 2); };
+    auto u32 = [&](uint32_t v) { b.append(reinterpret_cast<const char*>(&v), 4); };
+    u32(8);  // first IFD
+    for (uint32_t z = 0; z < pages; ++z) {
+        const uint32_t ifd = uint32_t(b.size());
+        const uint32_t data = ifd + 2 + 9 * 12 + 4;
+        u16(9);
+        auto entry = [&](uint16_t tag, uint16_t type, uint32_t value) {
+            u16(tag);
+            u16(type);
+            u32(1);
+            if (type == 3) {
+                u16(uint16_t(value));
+                u16(0);
+            } else {
+                u32(value);
+            }
+        };
+        entry(256, 4, X);          // ImageWidth
+        entry(257, 4, Y);          // ImageLength
+        entry(258, 3, 8);          // BitsPerSample
+        entry(259, 3, 1);          // Compression: none
+        entry(262, 3, 1);          // Photometric: min is black
+        entry(273, 4, data);       // StripOffsets
+        entry(277, 3, 1);          // SamplesPerPixel
+        entry(278, 4, Y);          // RowsPerStrip
+        entry(279, 4, X * Y);      // StripByteCounts
+        u32(z + 1 < pages ? data + X * Y : 0);  // next IFD
+        for (uint32_t y = 0; y < Y; ++y)
+            for (uint32_t x = 0; x < X; ++x) b.push_back(char((x + 2 * y + 5 * z + seed) % 256));
+    }
+    return b;
+}
+
+TEST(BrickFormats, TiffStackAndDirectory) {
+    TempDir dir;
+    writeFile(dir.file("stack.tif"), tiffBytes(20, 12, 7));
+    RunResult r = runVmdsm("brick " + dir.file("stack.tif") + " -o " + dir.file("s.vmdsm"));
+    ASSERT_EQ(r.status, 0) << r.err;
+    auto v = BrickedVolume::open(dir.file("s.vmdsm"));
+    ASSERT_TRUE(v.ok()) << v.message();
+    EXPECT_EQ(v->header().dims, (Dims3{20, 12, 7}));
+    EXPECT_EQ(v->voxel(3, 4, 5), (3 + 8 + 25) % 256);
+    EXPECT_EQ(v->header().provenance["format"], "tiff");
+
+    fs::create_directories(dir.path() / "slices");
+    for (uint32_t z = 0; z < 11; ++z)  // slice1 .. slice11: natural order, not byte order
+        writeFile(dir.file("slices/slice" + std::to_string(z + 1) + ".tif"),
+                  tiffBytes(9, 8, 1, 5 * z));
+    r = runVmdsm("brick " + dir.file("slices") + " -o " + dir.file("d.vmdsm"));
+    ASSERT_EQ(r.status, 0) << r.err;
+    auto d = BrickedVolume::open(dir.file("d.vmdsm"));
+    ASSERT_TRUE(d.ok()) << d.message();
+    EXPECT_EQ(d->header().dims, (Dims3{9, 8, 11}));
+    for (uint64_t z = 0; z < 11; ++z) EXPECT_EQ(d->voxel(1, 1, z), (1 + 2 + 5 * z) % 256) << z;
+}
+
+TEST(BrickFormats, BadTiffInputFailsClearlyAndLeavesNothing) {
+    TempDir dir;
+    fs::create_directories(dir.path() / "mixed");
+    writeFile(dir.file("mixed/a1.tif"), tiffBytes(9, 8, 1));
+    writeFile(dir.file("mixed/a2.tif"), tiffBytes(9, 7, 1));
+    std::string cut = tiffBytes(16, 16, 3);
+    cut.resize(cut.size() - 100);  // the last page's strip runs past the end
+    writeFile(dir.file("cut.tif"), cut);
+    writeFile(dir.file("fake.tif"), "II*\0 but nothing else");
+    fs::create_directories(dir.path() / "out");
+    const std::string o = " -o " + dir.file("out/x.vmdsm");
+    struct Case {
+        std::string args;
+        std::vector<std::string> message;
+    };
+    const Case cases[] = {
+        {"brick " + dir.file("mixed") + o, {"a2.tif", "9 x 7 uint8", "must match"}},
+        {"brick " + dir.file("cut.tif") + o, {"cut.tif", "page 2", "corrupt or truncated strip 0"}},
+        {"brick " + dir.file("fake.tif") + o, {"fake.tif", "not a readable TIFF"}},
+    };
+    for (const Case& c : cases) {
+        SCOPED_TRACE(c.args);
+        const RunResult r = runVmdsm(c.args);
+        EXPECT_EQ(r.status, 1);
+        EXPECT_EQ(r.err.rfind("vmdsm brick: error: ", 0), 0u) << r.err;
+        EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << "one line: " << r.err;
+        for (const std::string& m : c.message) EXPECT_NE(r.err.find(m), std::string::npos) << r.err;
+        EXPECT_TRUE(fs::is_empty(dir.path() / "out")) << "a failed run left something behind";
+    }
+}
+
+}  // namespace
+}  // namespace vmdsm::volume
