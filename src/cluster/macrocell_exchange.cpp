@@ -1,6 +1,7 @@
 #include "cluster/macrocell_exchange.h"
 
 #include <algorithm>
+#include <cstring>
 #include <limits>
 
 #include "volume/voxel_type.h"
@@ -74,6 +75,17 @@ void mergeFinestLevel(std::vector<volume::MinMax>& level0, std::span<const volum
         level0[i].min = std::min(level0[i].min, other[i].min);
         level0[i].max = std::max(level0[i].max, other[i].max);
     }
+}
+
+std::span<const std::byte> levelBytes(const std::vector<volume::MinMax>& level) {
+    return std::span<const std::byte>(reinterpret_cast<const std::byte*>(level.data()),
+                                      level.size() * sizeof(volume::MinMax));
+}
+
+std::vector<volume::MinMax> asMinMax(std::span<const std::byte> body) {
+    std::vector<volume::MinMax> v(body.size() / sizeof(volume::MinMax));
+    std::memcpy(v.data(), body.data(), v.size() * sizeof(volume::MinMax));
+    return v;
 }
 
 }  // namespace vmdsm::cluster

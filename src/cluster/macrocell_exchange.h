@@ -8,6 +8,7 @@
 // Pure functions; thread-safe.
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
 #include <functional>
 #include <span>
@@ -26,5 +27,10 @@ void accumulateBrick(const volume::BrickLayout& layout, const volume::MacrocellP
                      uint64_t b, const uint8_t* data, std::vector<volume::MinMax>& level0);
 // level0[i] = union of level0[i] and other[i].
 void mergeFinestLevel(std::vector<volume::MinMax>& level0, std::span<const volume::MinMax> other);
+
+// A level as a message body (kPartialMc, kFullMc: the MinMax pairs as they lie in memory), and
+// back: the body's whole MinMax pairs (a trailing partial one is dropped).
+std::span<const std::byte> levelBytes(const std::vector<volume::MinMax>& level);
+std::vector<volume::MinMax> asMinMax(std::span<const std::byte> body);
 
 }  // namespace vmdsm::cluster

@@ -1,0 +1,56 @@
+// OpenedVolume: everything one rank of a run (runCluster, cluster_run.h) knows about the volume
+// before any brick is read: its layout, spacing and value range, the macrocell parameters, the
+// grid when a dataset file carries one, and the brick source the DSM fills from. A procedural
+// volume has no grid until the workers' partial levels are merged (finishGrid).
+//
+// Ownership: an OpenedVolume owns its brick source and grid; a VolumeView made by viewOf()
+// points into the grid, so it is valid until the next finishGrid() or the volume's end.
+// Threads: one owner at a time (the run's main thread); nothing here is shared.
+#pragma once
+
+#include <array>
+#include <functional>
+#include <memory>
+#include <optional>
+#include <vector>
+
+#include "cluster/cluster_run.h"
+#include "render/frame_spec.h"
+#include "vmdsm/brick_source.h"
+#include "vmdsm/volume_store.h"
+#include "volume/brick_layout.h"
+#include "volume/macrocell_grid.h"
+#include "volume/result.h"
+
+namespace vmdsm::cluster {
+
+struct OpenedVolume {
+    std::optional<volume::BrickLayout> layoutOpt;
+    const volume::BrickLayout& layout() const { return *layoutOpt; }
+    std::array<double, 3> spacing{1, 1, 1};
+    double valueMin = 0, valueMax = 255;
+    double defaultIso = 128;
+    int timestep = 0;
+    volume::MacrocellParams mc{};
+    std::optional<volume::MacrocellGrid> grid;  // from the file; procedural: assembled later
+    std::unique_ptr<dsm::BrickSource> source;
+    // Switches every rank to another timestep (procedural volumes: timestep_change.h); empty
+    // for a dataset file (one timestep). Set by the run that knows how (local or supervisor).
+    std::function<Status(int timestep)> switchTimestep;
+};
+
+// Opens a bricked dataset file's description and brick source, or a procedural volume's.
+Result<OpenedVolume> openVolume(const VolumeSource& v);
+
+// The renderer's view of `v` (its grid must be there).
+render::VolumeView viewOf(const OpenedVolume& v);
+
+// The finest macrocell level over the bricks `rank` owns, read through the store (owned bricks
+// are always present: no fault, no fetch).
+std::vector<volume::MinMax> partialLevel(const OpenedVolume& v, const dsm::VolumeStore& store,
+                                         int rank);
+
+// Builds v's grid from a complete finest level; the value range becomes the grid root's.
+Status finishGrid(OpenedVolume& v, std::vector<volume::MinMax> level0);
+
+}  // namespace vmdsm::cluster
