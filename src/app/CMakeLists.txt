@@ -9,3 +9,15 @@ foreach(lib vmdsm_net vmdsm_vmdsm vmdsm_render vmdsm_cluster vmdsm_viewer)
   endif()
 endforeach()
 set_target_properties(vmdsm PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
+
+# `vmdsm --version`: the version of project() and the git revision, in a header regenerated at
+# every build (cmake/VersionHeader.cmake rewrites it only when it changes; the byproduct lets
+# Ninja skip recompiling version.cpp when it did not).
+set(VMDSM_VERSION_HEADER ${CMAKE_CURRENT_BINARY_DIR}/generated/app/version_info.h)
+add_custom_target(vmdsm_version_header
+  COMMAND ${CMAKE_COMMAND} -DOUT=${VMDSM_VERSION_HEADER} -DVERSION=${PROJECT_VERSION}
+          -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -P ${PROJECT_SOURCE_DIR}/cmake/VersionHeader.cmake
+  BYPRODUCTS ${VMDSM_VERSION_HEADER}
+  VERBATIM)
+add_dependencies(vmdsm vmdsm_version_header)
+target_include_directories(vmdsm PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)

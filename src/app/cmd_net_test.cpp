@@ -51,7 +51,7 @@ int runNetTest(const NetTestOptions& o) {
     auto cfg = net::resolveCluster(o.cluster);
     if (!cfg) {
         std::fprintf(stderr, "net-test: error: %s\n", cfg.message().c_str());
-        return 2;
+        return 1;
     }
     net::CommunicatorOptions copt;
     copt.channelsPerPeer = o.channels;
@@ -65,7 +65,7 @@ int runNetTest(const NetTestOptions& o) {
     auto must = [](Status s) {
         if (!s) {
             std::fprintf(stderr, "net-test: error: %s\n", s.message().c_str());
-            std::exit(2);
+            std::exit(1);
         }
     };
     must(comm.registerType(kPing, "ping", 64, [&comm](const net::Message& m) {
@@ -106,7 +106,7 @@ int runNetTest(const NetTestOptions& o) {
     });
     if (Status s = comm.join(*cfg); !s) {
         std::fprintf(stderr, "net-test: join failed: %s\n", s.message().c_str());
-        return 2;
+        return 1;
     }
     const int rank = comm.rank(), size = comm.size();
     std::printf("net-test: rank %d of %d joined (%s), pid %d\n", rank, size, cfg->source.c_str(),
