@@ -35,6 +35,7 @@
 #include <unordered_map>
 
 #include "net/auth.h"
+#include "net/connection.h"
 #include "net/frame_decoder.h"
 #include "net/socket.h"
 
@@ -45,7 +46,6 @@ using std::chrono::milliseconds;
 
 namespace {
 
-constexpr size_t kMaxIov = 64;
 constexpr uint32_t kNoConnection = UINT32_MAX;
 // Set in a BarrierRelease's epoch: the barrier failed (a rank is gone).
 constexpr uint64_t kBarrierFailed = uint64_t(1) << 63;
@@ -71,36 +71,6 @@ uint64_t nsBetween(Clock::time_point a, Clock::time_point b) {
 }
 
 std::string errnoText(int e) { return std::strerror(e); }
-
-// Bootstrap bodies: an entry per rank (listening port, direct channels it opens, host).
-struct PeerEntry {
-    std::string host;
-    uint16_t port = 0;
-    uint8_t channels = 0;
-};
-constexpr size_t kMaxEntryBytes = 4 + 255;
-
-void appendEntry(std::vector<std::byte>& out, const PeerEntry& e) {
-    out.push_back(std::byte(e.port));
-    out.push_back(std::byte(e.port >> 8));
-    out.push_back(std::byte(e.channels));
-    size_t n = std::min<size_t>(e.host.size(), 255);
-    out.push_back(std::byte(n));
-    for (size_t i = 0; i < n; ++i) out.push_back(std::byte(e.host[i]));
-}
-
-Result<PeerEntry> readEntry(std::span<const std::byte>& in) {
-    if (in.size() < 4) return fail("truncated address entry");
-    PeerEntry e;
-    e.port = uint16_t(uint16_t(in[0]) | uint16_t(in[1]) << 8);
-    e.channels = uint8_t(in[2]);
-    size_t n = size_t(in[3]);
-    if (in.size() < 4 + n) return fail("truncated host name in address entry");
-    e.host.assign(reinterpret_cast<const char*>(in.data() + 4), n);
-    in = in.subspan(4 + n);
-    if (e.host.empty() || e.port == 0) return fail("empty address entry");
-    return e;
-}
 
 // Default log sink: one write(2) per line, formatted in a fixed buffer.
 void writeStderr(int rank, std::string_view line) {
@@ -160,42 +130,6 @@ Result<Reply> PendingReply::wait() {
 }
 
 // ---------------------------------------------------------------------------------------------
-
-struct Connection {
-    Connection(uint32_t i, int p, bool ch, int f, const TypeTable* table, size_t staging)
-        : index(i), peer(p), channel(ch), fd(f), decoder(table, staging) {}
-
-    const uint32_t index;
-    const int peer;
-    const bool channel;  // the server end of a peer's direct channel
-    const int fd;
-
-    // Send side, guarded by mu.
-    std::mutex mu;
-    std::condition_variable spaceCv;
-    std::deque<std::vector<std::byte>> queue;  // whole frames (the first possibly part-sent)
-    size_t queuedBytes = 0;
-    size_t headSent = 0;
-    bool loopOwned = false;     // the queue is non-empty and the loop drains it
-    bool directWriter = false;  // a calling thread is writing a frame, waiting for space
-    int spaceWaiters = 0;    // senders blocked in spaceCv
-    bool closed = false;
-    std::string closeReason;
-
-    // Loop thread only.
-    FrameDecoder decoder;
-    int inflight = 0;
-    bool recvArmed = false;
-    bool sendArmed = false;
-    bool fdClosed = false;
-    bool halfClosed = false;  // we sent FIN while stopping
-    bool sawEof = false;
-    bool sawBye = false;
-    std::shared_ptr<PendingReply::State> receivingReply;  // body going to caller memory
-    std::shared_ptr<PendingReply::State> abandonedReply;  // timed out mid-body; complete after recv
-    msghdr msg{};
-    iovec iov[kMaxIov];
-};
 
 struct ChannelClient {
     ChannelClient(int p, int f) : peer(p), fd(f) {}
@@ -269,8 +203,8 @@ struct Communicator::Impl {
     std::unique_ptr<TrafficCell[]> traffic;  // [peer][slot][dir]
     std::vector<std::unique_ptr<AtomicLatencyHistogram>> latency;
     std::unique_ptr<std::atomic<uint64_t>[]> requestsDone, requestsFailed;
-    std::atomic<uint64_t> framesRejected{0}, authFailures{0}, queueWaits{0}, bytesQueued{0},
-        sendsBlocked{0};
+    std::atomic<uint64_t> framesRejected{0}, authFailures{0};
+    SendCounters sendCounters;
 
     // ---- helpers ----
     bool onLoopThread() const { return loopId.load(std::memory_order_relaxed) == std::this_thread::get_id(); }
@@ -448,8 +382,8 @@ Status Communicator::Impl::join(const ClusterConfig& cfg) {
 
     // Bootstrap frames (only during join, after the handshake).
     TypeTable boot;
-    boot.add(wire_type::kRegister, "register", kMaxEntryBytes);
-    boot.add(wire_type::kPeerTable, "peer-table", uint32_t(4 + size_t(size) * kMaxEntryBytes));
+    boot.add(wire_type::kRegister, "register", kMaxPeerEntryBytes);
+    boot.add(wire_type::kPeerTable, "peer-table", uint32_t(4 + size_t(size) * kMaxPeerEntryBytes));
 
     Fd listener;
     if (cfg.listenFd >= 0) {
@@ -521,7 +455,7 @@ Status Communicator::Impl::join(const ClusterConfig& cfg) {
                     auto h = readFrame(fd->get(), boot, body, handshakeDeadline());
                     std::span<const std::byte> in(body);
                     auto entry = h && h->type == wire_type::kRegister
-                                     ? readEntry(in)
+                                     ? readPeerEntry(in)
                                      : Result<PeerEntry>(fail(h ? "expected a registration"
                                                                 : h.message()));
                     if (!entry) {
@@ -607,9 +541,7 @@ Status Communicator::Impl::join(const ClusterConfig& cfg) {
         entries[0] = self;
         for (int p = 1; p < size; ++p) entries[size_t(p)] = *acc.registered[size_t(p)];
         haveTable = true;
-        std::vector<std::byte> tableBody(4);
-        for (int i = 0; i < 4; ++i) tableBody[size_t(i)] = std::byte(uint32_t(size) >> (8 * i));
-        for (const auto& e : entries) appendEntry(tableBody, e);
+        std::vector<std::byte> tableBody = encodePeerTable(entries);
         size_t expected = size_t(size - 1);
         for (int p = 1; p < size; ++p) expected += entries[size_t(p)].channels;
         {
@@ -670,7 +602,7 @@ Status Communicator::Impl::join(const ClusterConfig& cfg) {
             if (auto local = localAddress(meshTo0.get())) self.host = local->host;
         }
         std::vector<std::byte> reg;
-        appendEntry(reg, self);
+        appendPeerEntry(reg, self);
         MessageHeader h;
         h.type = wire_type::kRegister;
         if (Status s = writeFrame(meshTo0.get(), h, reg, deadline); !s)
@@ -679,16 +611,9 @@ Status Communicator::Impl::join(const ClusterConfig& cfg) {
         auto th = readFrame(meshTo0.get(), boot, body, deadline);
         if (!th) return fail("rank ", rank, ": waiting for the peer table from rank 0: ", th.message());
         if (th->type != wire_type::kPeerTable) return fail("rank 0 sent type ", th->type, ", not the peer table");
-        std::span<const std::byte> in(body);
-        if (in.size() < 4) return fail("peer table truncated");
-        uint32_t n = uint32_t(in[0]) | uint32_t(in[1]) << 8 | uint32_t(in[2]) << 16 | uint32_t(in[3]) << 24;
-        if (n != uint32_t(size)) return fail("peer table lists ", n, " ranks, expected ", size);
-        in = in.subspan(4);
-        for (int p = 0; p < size; ++p) {
-            auto e = readEntry(in);
-            if (!e) return fail("peer table entry ", p, ": ", e.message());
-            entries[size_t(p)] = *e;
-        }
+        auto peers = decodePeerTable(body, size);
+        if (!peers) return peers.error();
+        entries = std::move(*peers);
         size_t expected = size_t(size - 1 - rank);
         for (int p = 0; p < size; ++p)
             if (p != rank) expected += entries[size_t(p)].channels;
@@ -745,7 +670,8 @@ Status Communicator::Impl::join(const ClusterConfig& cfg) {
     auto addConn = [&](int peer, bool channel, Fd fd) {
         uint32_t idx = uint32_t(conns.size());
         conns.push_back(std::make_unique<Connection>(idx, peer, channel, fd.release(), &table,
-                                                     opt.recvStagingBytes));
+                                                     opt.recvStagingBytes, opt.sendQueueBytes,
+                                                     &sendCounters));
         return idx;
     };
     for (int p = 0; p < size; ++p) {
@@ -813,169 +739,13 @@ Status Communicator::Impl::startLoop() {
 }
 
 // ---------------------------------------------------------------------------------------------
-// Sending
+// Sending (connection.h decides who writes; the loop takes over a queue it hands off)
 
-namespace {
-
-// One non-blocking gather write from iov[first..k); advances the pieces past what the kernel
-// took. Returns false with errno set on a socket error (EAGAIN is not an error).
-bool writeSome(int fd, iovec* iov, size_t k, size_t& first) {
-    while (first < k) {
-        msghdr m{};
-        m.msg_iov = iov + first;
-        m.msg_iovlen = std::min<size_t>(k - first, IOV_MAX);
-        ssize_t r = ::sendmsg(fd, &m, MSG_DONTWAIT | MSG_NOSIGNAL);
-        if (r < 0) {
-            if (errno == EINTR) continue;
-            return errno == EAGAIN || errno == EWOULDBLOCK;
-        }
-        size_t left = size_t(r);
-        while (left > 0 && first < k) {
-            size_t t = std::min(left, iov[first].iov_len);
-            iov[first].iov_base = static_cast<char*>(iov[first].iov_base) + t;
-            iov[first].iov_len -= t;
-            left -= t;
-            if (iov[first].iov_len == 0) ++first;
-        }
-        if (r == 0) return true;
-    }
-    return true;
-}
-
-std::vector<std::byte> copyPieces(const iovec* iov, size_t first, size_t k) {
-    size_t n = 0;
-    for (size_t i = first; i < k; ++i) n += iov[i].iov_len;
-    std::vector<std::byte> out;
-    out.reserve(n);
-    for (size_t i = first; i < k; ++i) {
-        auto* p = static_cast<const std::byte*>(iov[i].iov_base);
-        out.insert(out.end(), p, p + iov[i].iov_len);
-    }
-    return out;
-}
-
-// The gather list of one frame: its encoded header, then the body's non-empty pieces; held
-// inline up to 16 pieces (the common case: no allocation per send), on the heap beyond.
-class FrameIovecs {
-public:
-    FrameIovecs(std::byte* header, Buffers body) {
-        if (body.size() + 1 > kInline) {
-            heap_.resize(body.size() + 1);
-            iov_ = heap_.data();
-        }
-        iov_[0] = {header, kHeaderBytes};
-        for (const auto& b : body)
-            if (b.size) iov_[n_++] = {const_cast<void*>(b.data), b.size};
-    }
-    FrameIovecs(const FrameIovecs&) = delete;
-    FrameIovecs& operator=(const FrameIovecs&) = delete;
-    iovec* data() { return iov_; }
-    size_t size() const { return n_; }
-
-private:
-    static constexpr size_t kInline = 17;
-    iovec inline_[kInline];
-    std::vector<iovec> heap_;
-    iovec* iov_ = inline_;
-    size_t n_ = 1;
-};
-
-}  // namespace
-
-// Sends one frame whole. The socket belongs to at most one writer at a time: the loop (while
-// it drains a queue: loopOwned) or one calling thread (directWriter); anybody else appends a
-// copy to the queue, which is bounded. A calling thread that finds the socket full mid-message
-// keeps the socket and waits for space itself (poll, bounded by its deadline), so a stream from
-// one thread is written straight from its buffers like a blocking send(); the loop thread never
-// waits: what the socket does not take is queued and sent with io_uring.
 Status Communicator::Impl::sendFrame(Connection& c, MessageHeader h, Buffers body,
                                      Clock::time_point deadline) {
-    std::byte hdr[kHeaderBytes];
-    size_t total = kHeaderBytes;
-    for (const auto& b : body) total += b.size;
-    h.length = uint32_t(total - kHeaderBytes);
-    encodeHeader(h, hdr);
-    const bool onLoop = onLoopThread();
-    FrameIovecs pieces(hdr, body);
-    iovec* iov = pieces.data();
-    const size_t k = pieces.size();
-
-    std::unique_lock lk(c.mu);
-    for (;;) {
-        if (c.closed)
-            return fail("rank ", c.peer, ": connection closed (", c.closeReason, ")");
-        if (!c.loopOwned && !c.directWriter) break;  // the socket is ours
-        // Somebody is writing: queue behind, within the bound.
-        if (c.queuedBytes + total <= opt.sendQueueBytes || c.queuedBytes == 0) {
-            std::vector<std::byte> frame = copyPieces(iov, 0, k);
-            c.queuedBytes += total;
-            bytesQueued.fetch_add(total, std::memory_order_relaxed);
-            c.queue.push_back(std::move(frame));
-            return {};
-        }
-        if (onLoop || Clock::now() >= deadline)
-            return fail("sending to rank ", c.peer, ": send queue full (", c.queuedBytes,
-                        " bytes waiting; the peer is not reading)");
-        queueWaits.fetch_add(1, std::memory_order_relaxed);
-        ++c.spaceWaiters;
-        c.spaceCv.wait_until(lk, deadline);
-        --c.spaceWaiters;
-    }
-    size_t first = 0;
-    if (!writeSome(c.fd, iov, k, first))
-        return fail("sending to rank ", c.peer, ": ", errnoText(errno));
-    if (first == k) return {};
-    if (onLoop) {
-        std::vector<std::byte> rest = copyPieces(iov, first, k);
-        c.queuedBytes += rest.size();
-        bytesQueued.fetch_add(rest.size(), std::memory_order_relaxed);
-        c.queue.push_back(std::move(rest));
-        c.headSent = 0;
-        c.loopOwned = true;
-        lk.unlock();
-        handOff(c);
-        return {};
-    }
-    // The socket is full: keep it and wait for space, outside the mutex.
-    c.directWriter = true;
-    sendsBlocked.fetch_add(1, std::memory_order_relaxed);
-    lk.unlock();
-    std::string error;
-    while (first < k) {
-        pollfd p{c.fd, POLLOUT, 0};
-        int rc = ::poll(&p, 1, remainingMs(deadline));
-        if (rc == 0) break;  // deadline: the rest is queued below
-        if (rc < 0) {
-            if (errno == EINTR) continue;
-            error = "poll: " + errnoText(errno);
-            break;
-        }
-        if (!writeSome(c.fd, iov, k, first)) {
-            error = errnoText(errno);
-            break;
-        }
-    }
-    // Half a frame on the wire and a socket error: make sure the connection dies cleanly
-    // (the loop sees it and reports the peer) rather than carrying a cut frame.
-    if (!error.empty()) ::shutdown(c.fd, SHUT_RDWR);
-    lk.lock();
-    c.directWriter = false;
-    if (first < k && error.empty() && !c.closed) {
-        // Timed out mid-message: the rest goes first, before what others queued meanwhile.
-        std::vector<std::byte> rest = copyPieces(iov, first, k);
-        c.queuedBytes += rest.size();
-        bytesQueued.fetch_add(rest.size(), std::memory_order_relaxed);
-        c.queue.push_front(std::move(rest));
-        c.headSent = 0;
-    }
-    bool toLoop = !c.queue.empty() || c.closed;
-    if (!c.queue.empty() && !c.closed) c.loopOwned = true;
-    bool wake = c.spaceWaiters > 0;
-    lk.unlock();
-    if (wake) c.spaceCv.notify_all();
-    if (toLoop) handOff(c);
-    if (!error.empty()) return fail("sending to rank ", c.peer, ": ", error);
-    return {};
+    Connection::SendResult r = c.send(h, body, deadline, onLoopThread());
+    if (r.handOff) handOff(c);
+    return std::move(r.status);
 }
 
 void Communicator::Impl::handOff(Connection& c) {
@@ -1015,26 +785,15 @@ void Communicator::Impl::armRecv(Connection& c) {
 
 void Communicator::Impl::startSend(Connection& c) {
     if (c.sendArmed || c.fdClosed) return;
-    {
-        std::unique_lock lk(c.mu);
-        if (c.directWriter) return;  // it hands the queue over when its frame is out
-        if (c.closed) {
-            lk.unlock();
+    switch (c.prepareLoopSend()) {
+        case Connection::LoopSend::kReady:
+            break;
+        case Connection::LoopSend::kWriterBusy:  // it hands the queue over when its frame is out
+        case Connection::LoopSend::kEmpty:
+            return;
+        case Connection::LoopSend::kClosed:
             maybeFinalize(c);  // a writer that found the connection closed handed it back
             return;
-        }
-        if (c.queue.empty()) {
-            c.loopOwned = false;
-            return;
-        }
-        size_t n = 0;
-        for (auto it = c.queue.begin(); it != c.queue.end() && n < kMaxIov; ++it, ++n) {
-            size_t skip = n == 0 ? c.headSent : 0;
-            c.iov[n] = {it->data() + skip, it->size() - skip};
-        }
-        c.msg = msghdr{};
-        c.msg.msg_iov = c.iov;
-        c.msg.msg_iovlen = n;
     }
     io_uring_sqe* s = sqe();
     io_uring_prep_sendmsg(s, c.fd, &c.msg, MSG_NOSIGNAL);
@@ -1046,7 +805,7 @@ void Communicator::Impl::startSend(Connection& c) {
 void Communicator::Impl::onSend(Connection& c, int res) {
     c.sendArmed = false;
     --c.inflight;
-    if (c.fdClosed || c.closed) {
+    if (c.fdClosed || c.closed()) {
         maybeFinalize(c);
         return;
     }
@@ -1060,30 +819,7 @@ void Communicator::Impl::onSend(Connection& c, int res) {
         closeConnection(c, why);
         return;
     }
-    bool more, wake;
-    {
-        std::lock_guard lk(c.mu);
-        size_t left = size_t(res);
-        while (left > 0 && !c.queue.empty()) {
-            size_t rest = c.queue.front().size() - c.headSent;
-            if (left >= rest) {
-                left -= rest;
-                c.queuedBytes -= c.queue.front().size();
-                c.queue.pop_front();
-                c.headSent = 0;
-            } else {
-                c.headSent += left;
-                left = 0;
-            }
-        }
-        more = !c.queue.empty();
-        if (!more) c.loopOwned = false;
-        // Wake blocked senders only at the low-water mark (or when empty), not per completion:
-        // each wake-up of another thread costs tens of microseconds here.
-        wake = c.spaceWaiters > 0 && (!more || c.queuedBytes <= opt.sendQueueBytes / 2);
-    }
-    if (wake) c.spaceCv.notify_all();
-    if (more) startSend(c);
+    if (c.loopSent(size_t(res))) startSend(c);
 }
 
 void Communicator::Impl::onRecv(Connection& c, int res) {
@@ -1096,7 +832,7 @@ void Communicator::Impl::onRecv(Connection& c, int res) {
         c.abandonedReply.reset();
         complete(s, fail("request ", s->id, " to rank ", s->peer, " timed out"));
     }
-    if (c.fdClosed || c.closed) {
+    if (c.fdClosed || c.closed()) {
         maybeFinalize(c);
         return;
     }
@@ -1129,21 +865,12 @@ void Communicator::Impl::onRecv(Connection& c, int res) {
         closeConnection(c, why);
         return;
     }
-    if (outcome == FrameDecoder::Outcome::kStopped || c.closed) return;
+    if (outcome == FrameDecoder::Outcome::kStopped || c.closed()) return;
     armRecv(c);
 }
 
 void Communicator::Impl::closeConnection(Connection& c, const char* reason) {
-    {
-        std::lock_guard lk(c.mu);
-        if (c.closed) return;
-        c.closed = true;
-        c.closeReason = reason;
-        c.queue.clear();
-        c.queuedBytes = 0;
-        c.loopOwned = false;
-    }
-    c.spaceCv.notify_all();
+    if (!c.markClosed(reason)) return;
     ::shutdown(c.fd, SHUT_RDWR);  // completes our in-flight receive and send
     if (!stopping) {
         if (!c.sawBye) {
@@ -1158,11 +885,8 @@ void Communicator::Impl::closeConnection(Connection& c, const char* reason) {
 }
 
 void Communicator::Impl::maybeFinalize(Connection& c) {
-    if (c.fdClosed || !c.closed || c.inflight > 0) return;
-    {
-        std::lock_guard lk(c.mu);
-        if (c.directWriter) return;  // still using the descriptor; it hands back when done
-    }
+    if (c.fdClosed || !c.closed() || c.inflight > 0) return;
+    if (c.writerActive()) return;  // still using the descriptor; it hands back when done
     if (c.receivingReply) {
         // Its body was arriving into caller memory; the receive has returned, so it can end.
         auto s = std::move(c.receivingReply);
@@ -1177,7 +901,7 @@ void Communicator::Impl::maybeFinalize(Connection& c) {
         }
         s->receivingOn = kNoConnection;
         complete(s, fail("request ", s->id, " to rank ", s->peer, " failed: connection ",
-                         c.closeReason));
+                         c.closeReason()));
     }
     if (c.abandonedReply) {
         auto s = std::move(c.abandonedReply);
@@ -1218,7 +942,7 @@ void Communicator::Impl::peerGone(int peer, const char* reason) {
         ::shutdown(ch->fd.get(), SHUT_RDWR);
     }
     for (auto& c : conns)
-        if (c->channel && c->peer == peer && !c->closed) {
+        if (c->channel && c->peer == peer && !c->closed()) {
             c->sawBye = true;  // reported once, for the mesh connection
             closeConnection(*c, "its rank is gone");
         }
@@ -1286,9 +1010,8 @@ void Communicator::Impl::expireDeadlines(Clock::time_point now) {
 
 bool Communicator::Impl::drained() const {
     for (const auto& c : conns) {
-        if (c->closed) continue;
-        std::lock_guard lk(c->mu);
-        if (!c->queue.empty()) return false;
+        if (c->closed()) continue;
+        if (!c->queueEmpty()) return false;
     }
     return true;
 }
@@ -1389,7 +1112,7 @@ void Communicator::Impl::loop() noexcept {
             if (!flushed && (drained() || late)) {
                 flushed = true;
                 for (auto& c : conns)
-                    if (!c->closed && !c->halfClosed) {
+                    if (!c->closed() && !c->halfClosed) {
                         c->halfClosed = true;
                         ::shutdown(c->fd, SHUT_WR);
                     }
@@ -1397,7 +1120,7 @@ void Communicator::Impl::loop() noexcept {
             // Mesh connections wait for the peer's FIN so our Bye is read before we close (a
             // close with unread data would reset the connection); channels need not.
             bool allEof = std::all_of(conns.begin(), conns.end(), [](const auto& c) {
-                return c->closed || c->sawEof || c->channel;
+                return c->closed() || c->sawEof || c->channel;
             });
             if (flushed && (allEof || late))
                 for (auto& c : conns) closeConnection(*c, "stopped");
@@ -1539,7 +1262,7 @@ bool Communicator::Impl::onMessage(Connection& c, const MessageHeader& h,
     } catch (...) {
         log("handler for message type %u threw", unsigned(h.type));
     }
-    return !c.closed;
+    return !c.closed();
 }
 
 void Communicator::Impl::onBarrierArrive(uint64_t epoch) {
@@ -1815,20 +1538,7 @@ void Communicator::Impl::stop() {
         for (auto& s : rest) complete(s, fail("request ", s->id, ": the communicator stopped"));
     }
     for (auto& c : conns) {
-        {
-            std::unique_lock lk(c->mu);
-            c->closed = true;
-            if (c->closeReason.empty()) c->closeReason = "stopped";
-            // A thread still writing a frame (its socket is shut down, so it ends quickly)
-            // must be done with the descriptor before we close it.
-            for (int i = 0; c->directWriter && i < 5000; ++i) {
-                lk.unlock();
-                ::shutdown(c->fd, SHUT_RDWR);
-                std::this_thread::sleep_for(milliseconds(1));
-                lk.lock();
-            }
-        }
-        c->spaceCv.notify_all();
+        c->closeForStop();
         if (!c->fdClosed) {
             ::close(c->fd);
             c->fdClosed = true;
@@ -2092,9 +1802,9 @@ NetStats Communicator::stats() const {
     }
     st.framesRejected = I.framesRejected.load();
     st.authFailures = I.authFailures.load();
-    st.sendQueueFullWaits = I.queueWaits.load();
-    st.bytesQueued = I.bytesQueued.load();
-    st.sendsBlocked = I.sendsBlocked.load();
+    st.sendQueueFullWaits = I.sendCounters.queueWaits.load();
+    st.bytesQueued = I.sendCounters.bytesQueued.load();
+    st.sendsBlocked = I.sendCounters.sendsBlocked.load();
     return st;
 }
 

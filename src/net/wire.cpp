@@ -1,5 +1,6 @@
 #include "net/wire.h"
 
+#include <algorithm>
 #include <cstdio>
 
 namespace vmdsm::net {
@@ -100,6 +101,49 @@ FrameError validateHeader(const MessageHeader& h, const TypeTable& table) {
     if (h.isError() && !h.isReply()) return FrameError::kBadFlags;
     if (h.isReply() && h.requestId == 0) return FrameError::kReplyWithoutId;
     return FrameError::kNone;
+}
+
+void appendPeerEntry(std::vector<std::byte>& out, const PeerEntry& e) {
+    out.push_back(std::byte(e.port));
+    out.push_back(std::byte(e.port >> 8));
+    out.push_back(std::byte(e.channels));
+    size_t n = std::min<size_t>(e.host.size(), 255);
+    out.push_back(std::byte(n));
+    for (size_t i = 0; i < n; ++i) out.push_back(std::byte(e.host[i]));
+}
+
+Result<PeerEntry> readPeerEntry(std::span<const std::byte>& in) {
+    if (in.size() < 4) return fail("truncated address entry");
+    PeerEntry e;
+    e.port = get16(in.data());
+    e.channels = uint8_t(in[2]);
+    size_t n = size_t(in[3]);
+    if (in.size() < 4 + n) return fail("truncated host name in address entry");
+    e.host.assign(reinterpret_cast<const char*>(in.data() + 4), n);
+    in = in.subspan(4 + n);
+    if (e.host.empty() || e.port == 0) return fail("empty address entry");
+    return e;
+}
+
+std::vector<std::byte> encodePeerTable(std::span<const PeerEntry> entries) {
+    std::vector<std::byte> out(4);
+    put32(out.data(), uint32_t(entries.size()));
+    for (const auto& e : entries) appendPeerEntry(out, e);
+    return out;
+}
+
+Result<std::vector<PeerEntry>> decodePeerTable(std::span<const std::byte> in, int ranks) {
+    if (in.size() < 4) return fail("peer table truncated");
+    uint32_t n = get32(in.data());
+    if (n != uint32_t(ranks)) return fail("peer table lists ", n, " ranks, expected ", ranks);
+    in = in.subspan(4);
+    std::vector<PeerEntry> entries(static_cast<size_t>(ranks));
+    for (int p = 0; p < ranks; ++p) {
+        auto e = readPeerEntry(in);
+        if (!e) return fail("peer table entry ", p, ": ", e.message());
+        entries[size_t(p)] = std::move(*e);
+    }
+    return entries;
 }
 
 }  // namespace vmdsm::net

@@ -16,7 +16,8 @@
 //
 // TypeTable holds, per type, its name and its largest allowed body. validateHeader() is the one
 // place that decides whether a header may be acted on; nothing is allocated or dispatched for a
-// header it rejects. All functions here are pure and thread-safe; a TypeTable is immutable
+// header it rejects. The bootstrap bodies (an address entry, the peer table) are encoded and
+// decoded here too. All functions here are pure and thread-safe; a TypeTable is immutable
 // while it is shared (the Communicator fills it before its loop starts).
 #pragma once
 
@@ -24,9 +25,12 @@
 #include <cstddef>
 #include <cstdint>
 #include <optional>
+#include <span>
 #include <string>
 #include <string_view>
 #include <vector>
+
+#include "volume/result.h"
 
 namespace vmdsm::net {
 
@@ -122,5 +126,25 @@ private:
 
 // The single check applied to every received header before anything else happens.
 FrameError validateHeader(const MessageHeader& h, const TypeTable& table);
+
+// ---- bootstrap bodies (join: Register and PeerTable) ----
+
+// One rank's entry: its listening address and how many direct channels it opens per peer.
+struct PeerEntry {
+    std::string host;  // at most 255 bytes go on the wire
+    uint16_t port = 0;
+    uint8_t channels = 0;
+};
+inline constexpr size_t kMaxPeerEntryBytes = 4 + 255;
+
+// u16 port, u8 channels, u8 host length, host bytes (a longer host is cut at 255 bytes).
+void appendPeerEntry(std::vector<std::byte>& out, const PeerEntry& e);
+// Reads one entry from the front of `in` and advances it; fails on a truncated or empty entry.
+Result<PeerEntry> readPeerEntry(std::span<const std::byte>& in);
+
+// u32 rank count, then one entry per rank.
+std::vector<std::byte> encodePeerTable(std::span<const PeerEntry> entries);
+// Fails unless the table lists exactly `ranks` valid entries.
+Result<std::vector<PeerEntry>> decodePeerTable(std::span<const std::byte> body, int ranks);
 
 }  // namespace vmdsm::net
