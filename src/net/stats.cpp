@@ -91,6 +91,26 @@ LatencyHistogram AtomicLatencyHistogram::snapshot() const {
                                      maxNs_.load(std::memory_order_relaxed));
 }
 
+void TrafficCounters::setUp(int ranks, size_t slots) {
+    ranks_ = ranks;
+    slots_ = slots;
+    cells_.reset(new Cell[size_t(ranks) * slots * 2]);
+}
+
+void TrafficCounters::count(const TypeTable& table, int peer, MessageType type, Direction dir,
+                            size_t bytes) {
+    const TypeInfo* t = table.find(type);
+    if (!t || peer < 0 || peer >= ranks_) return;
+    Cell& c = cells_[(size_t(peer) * slots_ + t->slot) * 2 + size_t(dir)];
+    c.messages.fetch_add(1, std::memory_order_relaxed);
+    c.bytes.fetch_add(bytes, std::memory_order_relaxed);
+}
+
+Traffic TrafficCounters::get(int peer, size_t slot, Direction dir) const {
+    const Cell& c = cells_[(size_t(peer) * slots_ + slot) * 2 + size_t(dir)];
+    return {c.messages.load(), c.bytes.load()};
+}
+
 Traffic NetStats::totalSent() const {
     Traffic t;
     for (const auto& p : peers) {

@@ -11,7 +11,9 @@
 
 #include <array>
 #include <atomic>
+#include <cstddef>
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -60,6 +62,29 @@ public:
 private:
     std::array<std::atomic<uint64_t>, LatencyHistogram::kBuckets> buckets_{};
     std::atomic<uint64_t> count_{0}, sumNs_{0}, minNs_{UINT64_MAX}, maxNs_{0};
+};
+
+// The live traffic counters behind NetStats: messages and bytes per (peer, type slot, direction).
+// Sized once by setUp() before any other thread uses it; count() is then safe from any thread.
+class TrafficCounters {
+public:
+    enum Direction : int { kSent = 0, kReceived = 1 };
+
+    void setUp(int ranks, size_t slots);
+    bool ready() const { return cells_ != nullptr; }
+    size_t slots() const { return slots_; }
+    // Counts one message of `type` (ignored if unregistered or the peer is out of range).
+    void count(const TypeTable& table, int peer, MessageType type, Direction dir, size_t bytes);
+    Traffic get(int peer, size_t slot, Direction dir) const;
+
+private:
+    struct Cell {
+        std::atomic<uint64_t> messages{0};
+        std::atomic<uint64_t> bytes{0};
+    };
+    int ranks_ = 0;
+    size_t slots_ = 0;
+    std::unique_ptr<Cell[]> cells_;  // [peer][slot][dir]
 };
 
 struct TypeStats {

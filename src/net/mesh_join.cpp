@@ -1,0 +1,345 @@
+#include "net/mesh_join.h"
+
+#include <pthread.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <condition_variable>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <thread>
+
+#include "net/auth.h"
+
+namespace vmdsm::net {
+
+using Clock = std::chrono::steady_clock;
+using std::chrono::milliseconds;
+
+namespace {
+
+// What the acceptor thread has accepted and authenticated so far (guarded by mu).
+struct AcceptedSet {
+    std::mutex mu;
+    std::condition_variable cv;
+    std::vector<Fd> mesh;                                   // by peer
+    std::vector<std::vector<std::pair<int, Fd>>> channels;  // by peer: (index, fd)
+    std::vector<std::optional<PeerEntry>> registered;       // rank 0: by peer
+    size_t accepted = 0;
+    size_t expected = SIZE_MAX;  // set once the peer table is known
+    size_t registrations = 0;
+    bool failed = false;
+    std::string error;
+};
+
+}  // namespace
+
+Result<JoinedMesh> joinMesh(const ClusterConfig& cfg, const CommunicatorOptions& opt,
+                            const NetLog& log, std::atomic<uint64_t>& authFailures,
+                            std::vector<int>& missingRanks) {
+    const int rank = cfg.rank, size = cfg.size;
+    const auto deadline = Clock::now() + opt.joinTimeout;
+    auto handshakeDeadline = [&] { return std::min(deadline, Clock::now() + opt.handshakeTimeout); };
+    std::span<const uint8_t> secret(cfg.secret);
+
+    // Bootstrap frames (only during join, after the handshake).
+    TypeTable boot;
+    boot.add(wire_type::kRegister, "register", kMaxPeerEntryBytes);
+    boot.add(wire_type::kPeerTable, "peer-table", uint32_t(4 + size_t(size) * kMaxPeerEntryBytes));
+
+    Fd listener;
+    if (cfg.listenFd >= 0) {
+        listener.reset(cfg.listenFd);
+    } else {
+        auto l = listenOn(cfg.listen);
+        if (!l) return fail("rank ", rank, ": ", l.message());
+        listener = std::move(*l);
+    }
+    auto bound = localAddress(listener.get());
+    if (!bound) return bound.error();
+    PeerEntry self{cfg.listen.host, bound->port, uint8_t(opt.channelsPerPeer)};
+    if (cfg.listenFd >= 0) self.host = bound->host;
+    if (isWildcardHost(self.host)) {
+        char name[256] = {};
+        ::gethostname(name, sizeof name - 1);
+        self.host = name;  // rank > 0 replaces this below with the address rank 0 sees
+    }
+    if (rank == 0 && !cfg.rendezvousFile.empty()) {
+        HostPort pub{self.host, self.port};
+        if (Status s = writeRendezvousFile(cfg.rendezvousFile, pub); !s) return s.error();
+        log("rank 0 listening on %s (published in %s)", pub.toString().c_str(),
+            cfg.rendezvousFile.c_str());
+    }
+
+    // Acceptor thread: every incoming connection, authenticated one at a time.
+    AcceptedSet acc;
+    acc.mesh.resize(size_t(size));
+    acc.channels.resize(size_t(size));
+    acc.registered.resize(size_t(size));
+    std::atomic<bool> acceptorQuit{false};
+    std::thread acceptor([&] {
+        pthread_setname_np(pthread_self(), "vmdsm-join");
+        for (;;) {
+            {
+                std::lock_guard lk(acc.mu);
+                if (acc.accepted >= acc.expected || acc.failed) return;
+            }
+            if (acceptorQuit.load() || Clock::now() >= deadline) {
+                std::lock_guard lk(acc.mu);
+                if (!acc.failed) {
+                    acc.failed = true;
+                    acc.error = "timed out waiting for peers to connect";
+                }
+                acc.cv.notify_all();
+                return;
+            }
+            auto fd = acceptBefore(listener.get(), std::min(deadline, Clock::now() + milliseconds(100)));
+            if (!fd) continue;  // timed out this slice, or a transient accept error
+            (void)setStreamOptions(fd->get(), opt.keepAliveSeconds);
+            auto hello = acceptHandshake(fd->get(), secret, rank, size, handshakeDeadline());
+            if (!hello) {
+                authFailures.fetch_add(1);
+                auto who = peerAddress(fd->get());
+                log("refused a connection from %s: %s", who ? who->toString().c_str() : "?",
+                    hello.message().c_str());
+                continue;
+            }
+            int from = hello->fromRank;
+            std::unique_lock lk(acc.mu);
+            if (hello->purpose == ConnectionPurpose::kMesh) {
+                if (from < rank || acc.mesh[size_t(from)]) {
+                    log("refused a second or misdirected mesh connection from rank %d", from);
+                    continue;
+                }
+                if (rank == 0) {
+                    lk.unlock();
+                    std::vector<std::byte> body;
+                    auto h = readFrame(fd->get(), boot, body, handshakeDeadline());
+                    std::span<const std::byte> in(body);
+                    auto entry = h && h->type == wire_type::kRegister
+                                     ? readPeerEntry(in)
+                                     : Result<PeerEntry>(fail(h ? "expected a registration"
+                                                                : h.message()));
+                    if (!entry) {
+                        log("rank %d did not register: %s", from, entry.message().c_str());
+                        continue;
+                    }
+                    lk.lock();
+                    acc.registered[size_t(from)] = *entry;
+                    ++acc.registrations;
+                }
+                acc.mesh[size_t(from)] = std::move(*fd);
+            } else {
+                auto& list = acc.channels[size_t(from)];
+                bool dup = std::any_of(list.begin(), list.end(), [&](const auto& e) {
+                    return e.first == hello->channelIndex;
+                });
+                if (dup) {
+                    log("refused a duplicate channel %d from rank %d", hello->channelIndex, from);
+                    continue;
+                }
+                list.emplace_back(hello->channelIndex, std::move(*fd));
+            }
+            ++acc.accepted;
+            acc.cv.notify_all();
+        }
+    });
+    struct JoinAcceptor {
+        std::thread& t;
+        std::atomic<bool>& quit;
+        ~JoinAcceptor() {
+            quit = true;
+            if (t.joinable()) t.join();
+        }
+    } joinAcceptor{acceptor, acceptorQuit};
+
+    std::vector<PeerEntry> entries(static_cast<size_t>(size));
+    bool haveTable = false;  // entries filled (rank 0: registrations; others: the peer table)
+    // Under acc.mu: who has not connected yet, "rank 2 (at host:port)" each, and who has.
+    auto describeMissing = [&]() -> std::string {
+        missingRanks.clear();
+        std::string missing, connected;
+        for (int p = 0; p < size; ++p) {
+            if (p == rank) continue;
+            bool in;
+            if (rank == 0 && !haveTable) {
+                in = acc.registered[size_t(p)].has_value();
+            } else {
+                // Lower ranks we connected to ourselves; higher ranks connect to us (mesh) and
+                // every peer opens its channels to us.
+                in = p < rank || bool(acc.mesh[size_t(p)]);
+                if (in && haveTable) in = acc.channels[size_t(p)].size() >= entries[size_t(p)].channels;
+            }
+            std::string addr;
+            if (rank == 0 && !haveTable) {
+                if (acc.registered[size_t(p)])
+                    addr = HostPort{acc.registered[size_t(p)]->host, acc.registered[size_t(p)]->port}
+                               .toString();
+            } else if (haveTable) {
+                addr = HostPort{entries[size_t(p)].host, entries[size_t(p)].port}.toString();
+            }
+            std::string& list = in ? connected : missing;
+            list += (list.empty() ? "" : ", ") + std::string("rank ") + std::to_string(p) +
+                    (addr.empty() ? "" : " at " + addr);
+            if (!in) missingRanks.push_back(p);
+        }
+        return "; not connected: " + (missing.empty() ? std::string("none") : missing) +
+               "; connected: " + (connected.empty() ? std::string("none") : connected);
+    };
+    auto waitAcceptor = [&](auto pred) -> Status {
+        std::unique_lock lk(acc.mu);
+        if (!acc.cv.wait_until(lk, deadline, [&] { return acc.failed || pred(); }))
+            return fail("rank ", rank, ": timed out after ", opt.joinTimeout.count(),
+                        " ms waiting for the other ranks to connect", describeMissing());
+        if (acc.failed && !pred()) return fail("rank ", rank, ": ", acc.error, describeMissing());
+        return {};
+    };
+
+    HostPort coordinator;
+    Fd meshTo0;
+    if (rank == 0) {
+        if (Status s = waitAcceptor([&] { return acc.registrations == size_t(size - 1); }); !s)
+            return s.error();
+        entries[0] = self;
+        for (int p = 1; p < size; ++p) entries[size_t(p)] = *acc.registered[size_t(p)];
+        haveTable = true;
+        std::vector<std::byte> tableBody = encodePeerTable(entries);
+        size_t expected = size_t(size - 1);
+        for (int p = 1; p < size; ++p) expected += entries[size_t(p)].channels;
+        {
+            std::lock_guard lk(acc.mu);
+            acc.expected = expected;
+        }
+        for (int p = 1; p < size; ++p) {
+            MessageHeader h;
+            h.type = wire_type::kPeerTable;
+            std::unique_lock lk(acc.mu);
+            int fd = acc.mesh[size_t(p)].get();
+            lk.unlock();
+            if (Status s = writeFrame(fd, h, tableBody, deadline); !s)
+                return fail("sending the peer table to rank ", p, ": ", s.message());
+        }
+    } else {
+        // Find rank 0 and connect, retrying while it is not up yet.
+        Status last = fail("no attempt");
+        for (int attempt = 0;; ++attempt) {
+            if (Clock::now() >= deadline)
+                return fail("rank ", rank, ": could not join rank 0 within ",
+                            opt.joinTimeout.count(), " ms: ", last.message());
+            if (!cfg.rendezvousFile.empty() && !cfg.coordinator) {
+                auto left = std::chrono::duration_cast<milliseconds>(deadline - Clock::now());
+                auto hp = waitForRendezvousFile(cfg.rendezvousFile, left);
+                if (!hp) return fail("rank ", rank, ": ", hp.message());
+                coordinator = *hp;
+            } else if (cfg.coordinator) {
+                coordinator = *cfg.coordinator;
+            } else {
+                return fail("rank ", rank, ": no coordinator address and no rendezvous file");
+            }
+            auto fd = connectTo(coordinator, std::min(deadline, Clock::now() + milliseconds(1000)));
+            if (fd) {
+                (void)setStreamOptions(fd->get(), opt.keepAliveSeconds);
+                Hello hello;
+                hello.clusterSize = uint32_t(size);
+                hello.fromRank = rank;
+                hello.toRank = 0;
+                hello.purpose = ConnectionPurpose::kMesh;
+                hello.nonce = randomNonce();
+                bool mismatch = false;
+                last = connectHandshake(fd->get(), secret, hello, handshakeDeadline(), &mismatch);
+                if (last) {
+                    meshTo0 = std::move(*fd);
+                    break;
+                }
+                // Different secrets will not agree by retrying: say so now.
+                if (mismatch)
+                    return fail("rank ", rank, ": rank 0 at ", coordinator.toString(), ": ",
+                                last.message());
+            } else {
+                last = fd.error();
+            }
+            std::this_thread::sleep_for(milliseconds(std::min(200, 10 << std::min(attempt, 4))));
+        }
+        if (isWildcardHost(cfg.listen.host) && cfg.listenFd < 0) {
+            if (auto local = localAddress(meshTo0.get())) self.host = local->host;
+        }
+        std::vector<std::byte> reg;
+        appendPeerEntry(reg, self);
+        MessageHeader h;
+        h.type = wire_type::kRegister;
+        if (Status s = writeFrame(meshTo0.get(), h, reg, deadline); !s)
+            return fail("registering with rank 0: ", s.message());
+        std::vector<std::byte> body;
+        auto th = readFrame(meshTo0.get(), boot, body, deadline);
+        if (!th) return fail("rank ", rank, ": waiting for the peer table from rank 0: ", th.message());
+        if (th->type != wire_type::kPeerTable) return fail("rank 0 sent type ", th->type, ", not the peer table");
+        auto peers = decodePeerTable(body, size);
+        if (!peers) return peers.error();
+        entries = std::move(*peers);
+        size_t expected = size_t(size - 1 - rank);
+        for (int p = 0; p < size; ++p)
+            if (p != rank) expected += entries[size_t(p)].channels;
+        std::lock_guard lk(acc.mu);
+        acc.expected = expected;
+        haveTable = true;
+        acc.cv.notify_all();
+    }
+
+    auto addressOf = [&](int p) {
+        if (p == 0 && rank != 0) return coordinator;
+        return HostPort{entries[size_t(p)].host, entries[size_t(p)].port};
+    };
+    auto connectPeer = [&](int p, ConnectionPurpose purpose, int index) -> Result<Fd> {
+        auto fd = connectTo(addressOf(p), deadline);
+        if (!fd) return fail("rank ", rank, " to rank ", p, ": ", fd.message());
+        (void)setStreamOptions(fd->get(), opt.keepAliveSeconds);
+        Hello hello;
+        hello.clusterSize = uint32_t(size);
+        hello.fromRank = rank;
+        hello.toRank = p;
+        hello.purpose = purpose;
+        hello.channelIndex = uint8_t(index);
+        hello.nonce = randomNonce();
+        if (Status s = connectHandshake(fd->get(), secret, hello, handshakeDeadline()); !s)
+            return fail("rank ", rank, " to rank ", p, " at ", addressOf(p).toString(), ": ",
+                        s.message());
+        return fd;
+    };
+
+    // Our outgoing connections: mesh to every lower rank but 0 (already there), channels to all.
+    std::vector<Fd> meshOut(static_cast<size_t>(size));
+    if (rank > 0) meshOut[0] = std::move(meshTo0);
+    for (int p = 1; p < rank; ++p) {
+        auto fd = connectPeer(p, ConnectionPurpose::kMesh, 0);
+        if (!fd) return fd.error();
+        meshOut[size_t(p)] = std::move(*fd);
+    }
+    std::vector<std::vector<Fd>> channelOut(static_cast<size_t>(size));
+    for (int p = 0; p < size; ++p) {
+        if (p == rank) continue;
+        for (int k = 0; k < opt.channelsPerPeer; ++k) {
+            auto fd = connectPeer(p, ConnectionPurpose::kChannel, k);
+            if (!fd) return fd.error();
+            channelOut[size_t(p)].push_back(std::move(*fd));
+        }
+    }
+    if (Status s = waitAcceptor([&] { return acc.accepted >= acc.expected; }); !s)
+        return s.error();
+    acceptorQuit = true;
+    acceptor.join();
+    listener.reset();
+
+    JoinedMesh out;
+    out.mesh.resize(size_t(size));
+    out.channelsIn.resize(size_t(size));
+    for (int p = 0; p < size; ++p) {
+        if (p != rank)
+            out.mesh[size_t(p)] = p < rank ? std::move(meshOut[size_t(p)]) : std::move(acc.mesh[size_t(p)]);
+        for (auto& [index, fd] : acc.channels[size_t(p)]) out.channelsIn[size_t(p)].push_back(std::move(fd));
+    }
+    out.channelsOut = std::move(channelOut);
+    return out;
+}
+
+}  // namespace vmdsm::net
