@@ -19,6 +19,7 @@
 #include <vector>
 
 #include "image_compare.h"
+#include "net/event_loop.h"
 #include "render/image_io.h"
 #include "run_program.h"
 
@@ -35,6 +36,9 @@ protected:
     void SetUp() override {
         exe_ = vmdsm::testing::vmdsmProgram();
         if (exe_.empty()) GTEST_SKIP() << "the vmdsm program is not built next to the tests";
+        // Every rank runs the message layer's io_uring loop.
+        if (std::string why = vmdsm::net::ioUringUnavailableReason(); !why.empty())
+            GTEST_SKIP() << "io_uring unavailable: " << why;
         dir_ = vmdsm::testing::freshTestDirectory("vmdsm-cmd-test");
     }
     void TearDown() override {

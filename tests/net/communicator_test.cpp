@@ -16,6 +16,7 @@
 
 #include "net/auth.h"
 #include "net/communicator.h"
+#include "net/event_loop.h"
 #include "net/socket.h"
 
 namespace vmdsm::net {
@@ -25,6 +26,14 @@ using namespace std::chrono_literals;
 using Clock = std::chrono::steady_clock;
 
 const std::vector<uint8_t> kSecret(32, 0x5a);
+
+// Every joined Communicator runs an io_uring loop; where io_uring is blocked (a container's
+// seccomp filter, an old kernel) those tests skip and say why, as the userfaultfd ones do.
+#define SKIP_WITHOUT_IO_URING()                                              \
+    do {                                                                     \
+        std::string why = ioUringUnavailableReason();                       \
+        if (!why.empty()) GTEST_SKIP() << "io_uring unavailable: " << why;  \
+    } while (0)
 
 // N communicators joined into one cluster; setup(rank, comm) registers types before join.
 struct LocalCluster {
@@ -95,6 +104,7 @@ constexpr MessageType kNote = 16, kEcho = 17, kEchoReply = 18, kBig = 19, kBigRe
                       kSilent = 21, kBlob = 22;
 
 TEST(Communicator, SingleRankNeedsNoNetwork) {
+    SKIP_WITHOUT_IO_URING();
     Communicator c;
     ASSERT_TRUE(c.registerType(kNote, "note", 16));
     ClusterConfig cfg;
@@ -103,6 +113,23 @@ TEST(Communicator, SingleRankNeedsNoNetwork) {
     EXPECT_TRUE(c.barrier(100ms));
     EXPECT_FALSE(c.send(0, kNote, std::span<const std::byte>()));  // no sending to self
     EXPECT_FALSE(c.registerType(kEcho, "late", 16));              // registration is closed
+}
+
+// The probe the skips rely on says what the loop will find: a join (which starts the loop) works
+// exactly when the probe finds io_uring usable, and otherwise fails naming io_uring.
+TEST(Communicator, IoUringProbeAgreesWithTheLoop) {
+    const std::string why = ioUringUnavailableReason();
+    CommunicatorOptions o;
+    o.log = [](std::string_view) {};
+    Communicator c(o);
+    ClusterConfig single;
+    Status s = c.join(single);
+    if (why.empty()) {
+        EXPECT_TRUE(s) << s.message();
+    } else {
+        ASSERT_FALSE(s);
+        EXPECT_NE(s.message().find("io_uring"), std::string::npos) << s.message();
+    }
 }
 
 TEST(Communicator, RegistrationRules) {
@@ -114,6 +141,7 @@ TEST(Communicator, RegistrationRules) {
 }
 
 TEST(Communicator, MessagesReachHandlersWithScatterGather) {
+    SKIP_WITHOUT_IO_URING();
     LocalCluster cl;
     std::mutex mu;
     std::vector<std::string> got;  // "to<-from:body"
@@ -147,6 +175,7 @@ TEST(Communicator, MessagesReachHandlersWithScatterGather) {
 }
 
 TEST(Communicator, ConcurrentSendersNeverInterleave) {
+    SKIP_WITHOUT_IO_URING();
     LocalCluster cl;
     constexpr int kThreads = 4, kPerThread = 300;
     std::mutex mu;
@@ -233,6 +262,7 @@ void echoSetup(int, Communicator& c) {
 }
 
 TEST(Communicator, CallOnBothPathsWithReplyIntoBuffer) {
+    SKIP_WITHOUT_IO_URING();
     LocalCluster cl;
     ASSERT_TRUE(cl.start(2, echoSetup));
     for (CallPath path : {CallPath::kLoop, CallPath::kDirect, CallPath::kAuto}) {
@@ -286,6 +316,7 @@ TEST(Communicator, CallOnBothPathsWithReplyIntoBuffer) {
 }
 
 TEST(Communicator, ManyRequestsInFlightAndCallbacks) {
+    SKIP_WITHOUT_IO_URING();
     LocalCluster cl;
     ASSERT_TRUE(cl.start(3, echoSetup));
     std::vector<std::vector<uint8_t>> bufs(32, std::vector<uint8_t>(32768));
@@ -321,6 +352,7 @@ TEST(Communicator, ManyRequestsInFlightAndCallbacks) {
 }
 
 TEST(Communicator, RequestsTimeOutInsteadOfHanging) {
+    SKIP_WITHOUT_IO_URING();
     LocalCluster cl;
     ASSERT_TRUE(cl.start(2, echoSetup));
     uint64_t x = 1;
@@ -355,6 +387,7 @@ TEST(Communicator, RequestsTimeOutInsteadOfHanging) {
 }
 
 TEST(Communicator, DeferredReplyFromAnotherThread) {
+    SKIP_WITHOUT_IO_URING();
     LocalCluster cl;
     std::mutex mu;
     std::vector<ReplyAddress> parked;
@@ -391,6 +424,7 @@ TEST(Communicator, DeferredReplyFromAnotherThread) {
 }
 
 TEST(Communicator, BarrierAcrossRanks) {
+    SKIP_WITHOUT_IO_URING();
     LocalCluster cl;
     ASSERT_TRUE(cl.start(4, nullptr));
     std::atomic<int> phase{0};
@@ -412,6 +446,7 @@ TEST(Communicator, BarrierAcrossRanks) {
 }
 
 TEST(Communicator, BarrierSurvivesALeaverButFailsWhenARankIsMissing) {
+    SKIP_WITHOUT_IO_URING();
     for (int round = 0; round < 20; ++round) {
         LocalCluster cl;
         ASSERT_TRUE(cl.start(3, nullptr));
@@ -439,6 +474,7 @@ TEST(Communicator, BarrierSurvivesALeaverButFailsWhenARankIsMissing) {
 }
 
 TEST(Communicator, StoppedPeerIsReportedAndPendingRequestsFail) {
+    SKIP_WITHOUT_IO_URING();
     LocalCluster cl;
     std::atomic<int> lostPeer{-1};
     std::string reason;
@@ -492,6 +528,7 @@ TEST(Communicator, StoppedPeerIsReportedAndPendingRequestsFail) {
 }
 
 TEST(Communicator, SlowPeerGetsBackpressureNotUnboundedBuffering) {
+    SKIP_WITHOUT_IO_URING();
     LocalCluster cl;
     std::mutex gate;
     std::unique_lock<std::mutex> closed(gate);  // rank 1's handler blocks until we unlock
@@ -528,6 +565,7 @@ TEST(Communicator, SlowPeerGetsBackpressureNotUnboundedBuffering) {
 }
 
 TEST(Communicator, RefusesCallsOnTheLoopThread) {
+    SKIP_WITHOUT_IO_URING();
     LocalCluster cl;
     std::atomic<int> outcome{0};
     ASSERT_TRUE(cl.start(2, [&](int r, Communicator& c) {
@@ -613,6 +651,7 @@ struct HostileCase {
 };
 
 TEST(Communicator, MalformedFramesCloseTheConnectionAndTheProcessLives) {
+    SKIP_WITHOUT_IO_URING();
     std::vector<HostileCase> cases = {
         {"bad version", rawHeader(0, kNote, 0, 9), "wire version"},
         {"unknown type", rawHeader(0, 555), "type 555"},
@@ -684,6 +723,7 @@ TEST(Communicator, MalformedFramesCloseTheConnectionAndTheProcessLives) {
 }
 
 TEST(Communicator, UnauthenticatedConnectionsAreRefusedDuringJoin) {
+    SKIP_WITHOUT_IO_URING();
     // Rank 0 joins a 2-rank cluster; before the real rank 1 arrives, an intruder without the
     // secret connects twice (garbage, then a well-formed hello with a wrong secret).
     auto listener = listenOn(HostPort{"127.0.0.1", 0});
@@ -743,6 +783,7 @@ TEST(Communicator, UnauthenticatedConnectionsAreRefusedDuringJoin) {
 }
 
 TEST(Communicator, WrongSecretCannotJoin) {
+    SKIP_WITHOUT_IO_URING();
     auto listener = listenOn(HostPort{"127.0.0.1", 0});
     ASSERT_TRUE(listener);
     auto addr = *localAddress(listener->get());
@@ -772,6 +813,7 @@ TEST(Communicator, WrongSecretCannotJoin) {
 // A rank that dies without a word (its process exits): the others learn it from the closed
 // connection, and a request waiting on it fails at once.
 TEST(Communicator, VanishedProcessIsDetected) {
+    SKIP_WITHOUT_IO_URING();
     auto listener = listenOn(HostPort{"127.0.0.1", 0});
     ASSERT_TRUE(listener);
     auto addr = *localAddress(listener->get());

@@ -17,6 +17,7 @@
 #include <thread>
 #include <vector>
 
+#include "net/event_loop.h"
 #include "net/socket.h"
 #include "volume/result.h"
 
@@ -218,6 +219,9 @@ protected:
     void SetUp() override {
         if (kVmdsm.empty() || ::access(kVmdsm.c_str(), X_OK) != 0)
             GTEST_SKIP() << "the vmdsm binary is not built (VMDSM_BINARY)";
+        // Every rank runs the message layer's io_uring loop.
+        if (std::string why = ioUringUnavailableReason(); !why.empty())
+            GTEST_SKIP() << "io_uring unavailable: " << why;
     }
 };
 
