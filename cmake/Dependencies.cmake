@@ -9,8 +9,9 @@ find_package(glm REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(ZLIB REQUIRED)
-# Importers (src/volume/importers): libtiff for TIFF stacks.
+# Importers (src/volume/importers): libtiff for TIFF stacks, expat for VTK XML.
 find_package(TIFF REQUIRED)
+find_package(EXPAT REQUIRED)
 # libcrypto's HMAC-SHA256 authenticates peers (src/net/auth.h).
 find_package(OpenSSL REQUIRED COMPONENTS Crypto)
 if(VMDSM_BUILD_TESTS)

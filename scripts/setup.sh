@@ -14,6 +14,7 @@ PACKAGES=(
   nlohmann-json3-dev    # JSON headers, scenes, sessions
   zlib1g-dev            # gzip (NRRD, NIfTI .nii.gz, raw.gz)
   libtiff-dev           # TIFF stacks (vmdsm brick)
+  libexpat1-dev         # VTK XML image data (.vti)
   libssl-dev            # HMAC-SHA256 peer authentication
   libboost-dev          # Boost.Beast HTTP/WebSocket for the viewer
   libjpeg-dev           # JPEG frames for the viewer

@@ -24,7 +24,7 @@ namespace vmdsm::app {
 namespace {
 
 struct BrickArgs {
-    std::string input, output, format = "auto", type, endian, memory = "1G";
+    std::string input, output, format = "auto", type, endian, memory = "1G", array;
     std::vector<uint64_t> dims, levels;
     std::vector<double> spacing;
     uint64_t skip = 0;
@@ -166,7 +166,7 @@ int runBrick(const BrickArgs& a, bool nanToGiven) {
         std::filesystem::equivalent(a.input, a.output, ec))
         return error(a.output + ": the output would overwrite the input");
 
-    auto src = volume::importVolume(a.input, *format, raw);
+    auto src = volume::importVolume(a.input, *format, raw, volume::ImportOptions{a.array});
     if (!src) return error(src.message());
 
     volume::BrickerOptions opt;
@@ -219,14 +219,17 @@ int runBrick(const BrickArgs& a, bool nanToGiven) {
 void addBrickCommand(CLI::App& app, int& exitCode) {
     auto* cmd = app.add_subcommand(
         "brick",
-        "Import a volume (raw, NRRD, MetaImage, NIfTI-1, VTK legacy, MRC/CCP4, TIFF stack) into a "
+        "Import a volume (raw, NRRD, MetaImage, NIfTI-1, VTK legacy, MRC/CCP4, TIFF stack, VTK XML) into a "
         "bricked dataset, out of core and multi-threaded");
     auto a = std::make_shared<BrickArgs>();
     cmd->add_option("INPUT", a->input, "Input volume file (or a directory of TIFF slices)")
         ->required();
     cmd->add_option("-o,--output", a->output, "Output bricked dataset (.vmdsm)")->required();
     cmd->add_option("--format", a->format, "Input format (default: from the name, else the contents)")
-        ->check(CLI::IsMember({"auto", "raw", "nrrd", "mhd", "nifti", "vtk", "mrc", "tiff"}));
+        ->check(CLI::IsMember({"auto", "raw", "nrrd", "mhd", "nifti", "vtk", "mrc", "tiff", "vti"}));
+    cmd->add_option("--array", a->array,
+                    "VTK XML: the PointData array to read (default: the Scalars attribute, else "
+                    "the first one-component array); HDF5: the dataset path (or FILE.h5:/path)");
     cmd->add_option("--dims", a->dims, "Raw input: X Y Z (x fastest in the file)")->expected(3);
     cmd->add_option("--type", a->type,
                     "Raw input: voxel type uint8|uint16|int16|float32 (also int8, int32, uint32, "
@@ -251,7 +254,8 @@ void addBrickCommand(CLI::App& app, int& exitCode) {
         ".nhdr; raw, gzip, ascii encodings), MetaImage (.mhd .mha), NIfTI-1 (.nii .nii.gz "
         ".hdr/.img), VTK legacy structured points (.vtk), MRC/CCP4 (.mrc .map .ccp4), TIFF stacks "
         "(.tif .tiff: a multi-page file, or a directory of one-page files taken in natural name "
-        "order; 8/16/32-bit integer or float grey-scale); raw, NIfTI and MRC files may be gzipped "
+        "order; 8/16/32-bit integer or float grey-scale), VTK XML image data (.vti: ascii, base64 "
+        "or appended raw/base64 arrays, zlib-compressed or not; --array picks the array); raw, NIfTI and MRC files may be gzipped "
         "whole (.gz). The format comes from the name, else from the first bytes.\n"
         "Memory: --memory bounds the whole process (default 1G, suffixes K M G T), whatever the "
         "input size; the bricker says before it writes anything if the bound is too small.\n"

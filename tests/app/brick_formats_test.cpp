@@ -109,5 +109,54 @@ TEST(BrickFormats, BadTiffInputFailsClearlyAndLeavesNothing) {
     }
 }
 
+// A .vti of 4 x 3 x 2 with a 3-component array first and two scalar arrays, inline ascii or
+// `binary` (base64 of a UInt32 header and the uint8 data, as given).
+std::string vti(const std::string& densityFormat, const std::string& densityText) {
+    std::string ones;
+    for (int i = 0; i < 72; ++i) ones += "1 ";
+    return "<?xml version=\"1.0\"?>\n<VTKFile type=\"ImageData\" version=\"1.0\" "
+           "byte_order=\"LittleEndian\" header_type=\"UInt32\">\n"
+           "<ImageData WholeExtent=\"0 3 0 2 0 1\" Origin=\"0 0 0\" Spacing=\"1 2 3\">\n"
+           "<Piece Extent=\"0 3 0 2 0 1\"><PointData>\n"
+           "<DataArray type=\"Float32\" Name=\"v\" NumberOfComponents=\"3\" format=\"ascii\">" + ones +
+           "</DataArray>\n<DataArray type=\"UInt8\" Name=\"density\" format=\"" + densityFormat +
+           "\">" + densityText + "</DataArray>\n"
+           "<DataArray type=\"Int16\" Name=\"other\" format=\"ascii\">"
+           "-1 -2 -3 -4 -5 -6 -7 -8 -9 -10 -11 -12 -13 -14 -15 -16 -17 -18 -19 -20 -21 -22 -23 -24"
+           "</DataArray>\n</PointData></Piece></ImageData></VTKFile>\n";
+}
+
+TEST(BrickFormats, VtkXmlArraysAndBadBase64) {
+    TempDir dir;
+    std::string values;
+    for (int i = 0; i < 24; ++i) values += std::to_string(10 * i) + " ";
+    writeFile(dir.file("a.vti"), vti("ascii", values));
+    RunResult r = runVmdsm("brick " + dir.file("a.vti") + " -o " + dir.file("a.vmdsm"));
+    ASSERT_EQ(r.status, 0) << r.err;
+    auto v = BrickedVolume::open(dir.file("a.vmdsm"));
+    ASSERT_TRUE(v.ok()) << v.message();
+    EXPECT_EQ(v->header().dims, (Dims3{4, 3, 2}));
+    EXPECT_EQ(v->voxel(1, 2, 1), 10 * (1 + 4 * (2 + 3 * 1)));
+    EXPECT_EQ(v->header().spacing, (std::array<double, 3>{1, 2, 3}));
+    r = runVmdsm("brick " + dir.file("a.vti") + " --array other -o " + dir.file("o.vmdsm"));
+    ASSERT_EQ(r.status, 0) << r.err;
+    auto o = BrickedVolume::open(dir.file("o.vmdsm"));
+    ASSERT_TRUE(o.ok()) << o.message();
+    EXPECT_EQ(o->voxel(3, 0, 0), -4);
+
+    // base64 of the header (24) and 24 bytes, with one character made invalid.
+    writeFile(dir.file("bad.vti"), vti("binary", "GAAAAAABAgMEBQYHCAkKCwwN#g8QERITFBUWFw=="));
+    fs::create_directories(dir.path() / "out");
+    r = runVmdsm("brick " + dir.file("bad.vti") + " -o " + dir.file("out/x.vmdsm"));
+    EXPECT_EQ(r.status, 1);
+    EXPECT_EQ(r.err.rfind("vmdsm brick: error: ", 0), 0u) << r.err;
+    EXPECT_NE(r.err.find("bad.vti: bad base64 data: character '#'"), std::string::npos) << r.err;
+    EXPECT_TRUE(fs::is_empty(dir.path() / "out")) << "a failed run left something behind";
+    r = runVmdsm("brick " + dir.file("a.vti") + " --array nope -o " + dir.file("out/x.vmdsm"));
+    EXPECT_EQ(r.status, 1);
+    EXPECT_NE(r.err.find("no PointData array named 'nope'"), std::string::npos) << r.err;
+    EXPECT_TRUE(fs::is_empty(dir.path() / "out"));
+}
+
 }  // namespace
 }  // namespace vmdsm::volume

@@ -18,6 +18,7 @@ std::optional<InputFormat> parseInputFormat(std::string_view name) {
     if (n == "vtk") return InputFormat::kVtk;
     if (n == "mrc" || n == "ccp4" || n == "map") return InputFormat::kMrc;
     if (n == "tiff" || n == "tif") return InputFormat::kTiff;
+    if (n == "vti" || n == "vtkxml") return InputFormat::kVtkXml;
     return std::nullopt;
 }
 
@@ -31,6 +32,7 @@ std::string_view inputFormatName(InputFormat f) {
         case InputFormat::kVtk: return "vtk";
         case InputFormat::kMrc: return "mrc";
         case InputFormat::kTiff: return "tiff";
+        case InputFormat::kVtkXml: return "vti";
     }
     return "unknown";
 }
@@ -62,6 +64,7 @@ Result<InputFormat> detectFormat(const std::string& path) {
         {".mrcs", InputFormat::kMrc},   {".map", InputFormat::kMrc},
         {".ccp4", InputFormat::kMrc},   {".raw", InputFormat::kRaw},
         {".tif", InputFormat::kTiff},   {".tiff", InputFormat::kTiff},
+        {".vti", InputFormat::kVtkXml},
         {".bin", InputFormat::kRaw},    {".dat", InputFormat::kRaw},
     };
     for (const Ext& e : kExt)
@@ -87,6 +90,9 @@ Result<InputFormat> detectFormat(const std::string& path) {
                           std::memcmp(h.data(), "II+\0", 4) == 0 ||
                           std::memcmp(h.data(), "MM\0+", 4) == 0))
         return InputFormat::kTiff;
+    if (text::startsWith(h, "<?xml") || text::startsWith(h, "<VTKFile")) {
+        if (h.find("<VTKFile") != std::string::npos) return InputFormat::kVtkXml;
+    }
     for (const char* key : {"ObjectType", "NDims"})
         if (text::startsWith(h, key)) return InputFormat::kMetaImage;
     return fail(path, ": cannot tell the file format from its name or contents; pass --format "
@@ -94,7 +100,8 @@ Result<InputFormat> detectFormat(const std::string& path) {
 }
 
 Result<ImportSource> importVolume(const std::string& path, InputFormat f,
-                                  const std::optional<RawParams>& raw) {
+                                  const std::optional<RawParams>& raw,
+                                  const ImportOptions& options) {
     if (f == InputFormat::kAuto) {
         if (raw) {
             f = InputFormat::kRaw;
@@ -109,6 +116,9 @@ Result<ImportSource> importVolume(const std::string& path, InputFormat f,
             return fail(path, ": raw data needs its dims and voxel type (--dims X Y Z --type T)");
         return importRaw(path, *raw);
     }
+    if (!options.array.empty() && f != InputFormat::kVtkXml)
+        return fail(path, ": --array names a VTK XML array or an HDF5 dataset, but this is a ",
+                    inputFormatName(f), " file");
     if (raw)
         return fail(path, ": --dims/--type/--endian/--skip are for raw input, but this is a ",
                     inputFormatName(f), " file whose header gives them");
@@ -127,6 +137,7 @@ Result<ImportSource> importVolume(const std::string& path, InputFormat f,
         case InputFormat::kVtk: return textHeader(importVtk(path));
         case InputFormat::kMrc: return importMrc(path);
         case InputFormat::kTiff: return importTiff(path);
+        case InputFormat::kVtkXml: return textHeader(importVtkXml(path, options.array));
         default: break;
     }
     return fail(path, ": unknown format");

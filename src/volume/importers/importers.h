@@ -24,6 +24,10 @@
 //              .tif/.tiff files (natural name order); one sample per pixel, 8/16/32-bit
 //              integers, 32/64-bit floats; strips or tiles, any codec libtiff decodes; decoded
 //              page by page (ImportSource::decoder).
+//   VTK XML    expat: .vti ImageData, one piece; a PointData DataArray (by name, else the
+//              Scalars attribute, else the first one-component array) in ascii, binary (base64)
+//              or appended (raw or base64) format, uncompressed or vtkZLibDataCompressor blocks,
+//              header_type UInt32/UInt64, either byte order; streamed block by block.
 //
 // Pure functions of the files they read; safe from any thread.
 #pragma once
@@ -52,10 +56,12 @@ Result<ImportSource> importVtk(const std::string& path);
 Result<ImportSource> importMrc(const std::string& path);
 // `path`: a multi-page TIFF file, or a directory of TIFF files.
 Result<ImportSource> importTiff(const std::string& path);
+// `array`: the PointData array's Name; "" for the default choice above.
+Result<ImportSource> importVtkXml(const std::string& path, const std::string& array = "");
 
-enum class InputFormat { kAuto, kRaw, kNrrd, kMetaImage, kNifti, kVtk, kMrc, kTiff };
+enum class InputFormat { kAuto, kRaw, kNrrd, kMetaImage, kNifti, kVtk, kMrc, kTiff, kVtkXml };
 // "auto", "raw", "nrrd", "mhd" (or "mha", "metaimage"), "nifti", "vtk", "mrc" (or "ccp4"),
-// "tiff" (or "tif").
+// "tiff" (or "tif"), "vti".
 std::optional<InputFormat> parseInputFormat(std::string_view name);
 std::string_view inputFormatName(InputFormat f);
 // The format of `path`: from its name (.nrrd .nhdr .mhd .mha .nii .nii.gz .hdr .vtk .mrc .map
@@ -63,9 +69,16 @@ std::string_view inputFormatName(InputFormat f);
 // (.tif/.tiff: a TIFF stack). Fails, naming the file, if neither tells.
 Result<InputFormat> detectFormat(const std::string& path);
 
+// What some formats need besides the path: the array to read (a VTK XML PointData array's
+// Name, or an HDF5 dataset's path).
+struct ImportOptions {
+    std::string array;
+};
+
 // Detects the format if `f` is kAuto (raw when `raw` is given) and runs its importer. Raw needs
 // `raw`; any other format refuses raw parameters rather than ignoring them.
 Result<ImportSource> importVolume(const std::string& path, InputFormat f,
-                                  const std::optional<RawParams>& raw);
+                                  const std::optional<RawParams>& raw,
+                                  const ImportOptions& options = {});
 
 }  // namespace vmdsm::volume
