@@ -9,9 +9,11 @@ find_package(glm REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(ZLIB REQUIRED)
-# Importers (src/volume/importers): libtiff for TIFF stacks, expat for VTK XML.
+# Importers (src/volume/importers): libtiff for TIFF stacks, expat for VTK XML, the HDF5 C
+# library (Debian's serial build: /usr/include/hdf5/serial, found by FindHDF5).
 find_package(TIFF REQUIRED)
 find_package(EXPAT REQUIRED)
+find_package(HDF5 REQUIRED COMPONENTS C)
 # libcrypto's HMAC-SHA256 authenticates peers (src/net/auth.h).
 find_package(OpenSSL REQUIRED COMPONENTS Crypto)
 if(VMDSM_BUILD_TESTS)

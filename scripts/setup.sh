@@ -15,6 +15,7 @@ PACKAGES=(
   zlib1g-dev            # gzip (NRRD, NIfTI .nii.gz, raw.gz)
   libtiff-dev           # TIFF stacks (vmdsm brick)
   libexpat1-dev         # VTK XML image data (.vti)
+  libhdf5-dev           # HDF5 datasets
   libssl-dev            # HMAC-SHA256 peer authentication
   libboost-dev          # Boost.Beast HTTP/WebSocket for the viewer
   libjpeg-dev           # JPEG frames for the viewer

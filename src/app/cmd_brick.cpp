@@ -219,14 +219,14 @@ int runBrick(const BrickArgs& a, bool nanToGiven) {
 void addBrickCommand(CLI::App& app, int& exitCode) {
     auto* cmd = app.add_subcommand(
         "brick",
-        "Import a volume (raw, NRRD, MetaImage, NIfTI-1, VTK legacy, MRC/CCP4, TIFF stack, VTK XML) into a "
+        "Import a volume (raw, NRRD, MetaImage, NIfTI-1, VTK legacy, MRC/CCP4, TIFF stack, VTK XML, HDF5) into a "
         "bricked dataset, out of core and multi-threaded");
     auto a = std::make_shared<BrickArgs>();
     cmd->add_option("INPUT", a->input, "Input volume file (or a directory of TIFF slices)")
         ->required();
     cmd->add_option("-o,--output", a->output, "Output bricked dataset (.vmdsm)")->required();
     cmd->add_option("--format", a->format, "Input format (default: from the name, else the contents)")
-        ->check(CLI::IsMember({"auto", "raw", "nrrd", "mhd", "nifti", "vtk", "mrc", "tiff", "vti"}));
+        ->check(CLI::IsMember({"auto", "raw", "nrrd", "mhd", "nifti", "vtk", "mrc", "tiff", "vti", "hdf5"}));
     cmd->add_option("--array", a->array,
                     "VTK XML: the PointData array to read (default: the Scalars attribute, else "
                     "the first one-component array); HDF5: the dataset path (or FILE.h5:/path)");
@@ -255,7 +255,9 @@ void addBrickCommand(CLI::App& app, int& exitCode) {
         ".hdr/.img), VTK legacy structured points (.vtk), MRC/CCP4 (.mrc .map .ccp4), TIFF stacks "
         "(.tif .tiff: a multi-page file, or a directory of one-page files taken in natural name "
         "order; 8/16/32-bit integer or float grey-scale), VTK XML image data (.vti: ascii, base64 "
-        "or appended raw/base64 arrays, zlib-compressed or not; --array picks the array); raw, NIfTI and MRC files may be gzipped "
+        "or appended raw/base64 arrays, zlib-compressed or not; --array picks the array), HDF5 (.h5 "
+        ".hdf5: a 3-D dataset named as FILE.h5:/group/dataset or with --array, contiguous or "
+        "chunked and compressed); raw, NIfTI and MRC files may be gzipped "
         "whole (.gz). The format comes from the name, else from the first bytes.\n"
         "Memory: --memory bounds the whole process (default 1G, suffixes K M G T), whatever the "
         "input size; the bricker says before it writes anything if the bound is too small.\n"
@@ -269,6 +271,7 @@ void addBrickCommand(CLI::App& app, int& exitCode) {
         "-o head.vmdsm\n"
         "  vmdsm brick density.mrc --nan-to 0 --memory 256M --threads 4 -o density.vmdsm\n"
         "  vmdsm brick slices/ --spacing 0.5 0.5 2 -o stack.vmdsm   (a directory of .tif files)\n"
+        "  vmdsm brick sim.h5:/fields/density -o density.vmdsm\n"
         "See docs/bricking.md for how it works and what it costs.");
     cmd->callback([a, nan, &exitCode] { exitCode = runBrick(*a, nan->count() > 0); });
 }

@@ -19,6 +19,7 @@ std::optional<InputFormat> parseInputFormat(std::string_view name) {
     if (n == "mrc" || n == "ccp4" || n == "map") return InputFormat::kMrc;
     if (n == "tiff" || n == "tif") return InputFormat::kTiff;
     if (n == "vti" || n == "vtkxml") return InputFormat::kVtkXml;
+    if (n == "hdf5" || n == "h5") return InputFormat::kHdf5;
     return std::nullopt;
 }
 
@@ -33,13 +34,20 @@ std::string_view inputFormatName(InputFormat f) {
         case InputFormat::kMrc: return "mrc";
         case InputFormat::kTiff: return "tiff";
         case InputFormat::kVtkXml: return "vti";
+        case InputFormat::kHdf5: return "hdf5";
     }
     return "unknown";
 }
 
 Result<InputFormat> detectFormat(const std::string& path) {
     std::error_code ec;
-    if (!std::filesystem::exists(path, ec)) return fail(path, ": no such file");
+    if (!std::filesystem::exists(path, ec)) {
+        // FILE.h5:/group/dataset names a dataset inside an HDF5 file.
+        const size_t at = path.find(":/");
+        if (at != std::string::npos && std::filesystem::is_regular_file(path.substr(0, at), ec))
+            return InputFormat::kHdf5;
+        return fail(path, ": no such file");
+    }
     if (std::filesystem::is_directory(path, ec)) {
         // A directory is a stack of slices: which kind, from the names of the files in it.
         for (std::filesystem::directory_iterator it(path, ec), end; !ec && it != end;
@@ -64,7 +72,8 @@ Result<InputFormat> detectFormat(const std::string& path) {
         {".mrcs", InputFormat::kMrc},   {".map", InputFormat::kMrc},
         {".ccp4", InputFormat::kMrc},   {".raw", InputFormat::kRaw},
         {".tif", InputFormat::kTiff},   {".tiff", InputFormat::kTiff},
-        {".vti", InputFormat::kVtkXml},
+        {".vti", InputFormat::kVtkXml},  {".h5", InputFormat::kHdf5},
+        {".hdf5", InputFormat::kHdf5},  {".he5", InputFormat::kHdf5},
         {".bin", InputFormat::kRaw},    {".dat", InputFormat::kRaw},
     };
     for (const Ext& e : kExt)
@@ -90,6 +99,7 @@ Result<InputFormat> detectFormat(const std::string& path) {
                           std::memcmp(h.data(), "II+\0", 4) == 0 ||
                           std::memcmp(h.data(), "MM\0+", 4) == 0))
         return InputFormat::kTiff;
+    if (text::startsWith(h, "\x89HDF\r\n\x1a\n")) return InputFormat::kHdf5;
     if (text::startsWith(h, "<?xml") || text::startsWith(h, "<VTKFile")) {
         if (h.find("<VTKFile") != std::string::npos) return InputFormat::kVtkXml;
     }
@@ -116,7 +126,7 @@ Result<ImportSource> importVolume(const std::string& path, InputFormat f,
             return fail(path, ": raw data needs its dims and voxel type (--dims X Y Z --type T)");
         return importRaw(path, *raw);
     }
-    if (!options.array.empty() && f != InputFormat::kVtkXml)
+    if (!options.array.empty() && f != InputFormat::kVtkXml && f != InputFormat::kHdf5)
         return fail(path, ": --array names a VTK XML array or an HDF5 dataset, but this is a ",
                     inputFormatName(f), " file");
     if (raw)
@@ -138,6 +148,7 @@ Result<ImportSource> importVolume(const std::string& path, InputFormat f,
         case InputFormat::kMrc: return importMrc(path);
         case InputFormat::kTiff: return importTiff(path);
         case InputFormat::kVtkXml: return textHeader(importVtkXml(path, options.array));
+        case InputFormat::kHdf5: return importHdf5(path, options.array);
         default: break;
     }
     return fail(path, ": unknown format");

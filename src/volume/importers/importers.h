@@ -28,6 +28,10 @@
 //              Scalars attribute, else the first one-component array) in ascii, binary (base64)
 //              or appended (raw or base64) format, uncompressed or vtkZLibDataCompressor blocks,
 //              header_type UInt32/UInt64, either byte order; streamed block by block.
+//   HDF5       the HDF5 C library: a 3-D dataset (FILE.h5:/path, --array, or the file's only
+//              3-D dataset) of 8/16/32-bit integers or 32/64-bit floats, contiguous or chunked
+//              with any filter the library has; read by hyperslabs of whole z-planes (C order:
+//              HDF5 dims [d0, d1, d2] are z, y, x).
 //
 // Pure functions of the files they read; safe from any thread.
 #pragma once
@@ -58,15 +62,18 @@ Result<ImportSource> importMrc(const std::string& path);
 Result<ImportSource> importTiff(const std::string& path);
 // `array`: the PointData array's Name; "" for the default choice above.
 Result<ImportSource> importVtkXml(const std::string& path, const std::string& array = "");
+// `path`: FILE or FILE:/group/dataset; `dataset` (if not "") must agree with the latter.
+Result<ImportSource> importHdf5(const std::string& path, const std::string& dataset = "");
 
-enum class InputFormat { kAuto, kRaw, kNrrd, kMetaImage, kNifti, kVtk, kMrc, kTiff, kVtkXml };
+enum class InputFormat { kAuto, kRaw, kNrrd, kMetaImage, kNifti, kVtk, kMrc, kTiff, kVtkXml, kHdf5 };
 // "auto", "raw", "nrrd", "mhd" (or "mha", "metaimage"), "nifti", "vtk", "mrc" (or "ccp4"),
-// "tiff" (or "tif"), "vti".
+// "tiff" (or "tif"), "vti", "hdf5" (or "h5").
 std::optional<InputFormat> parseInputFormat(std::string_view name);
 std::string_view inputFormatName(InputFormat f);
 // The format of `path`: from its name (.nrrd .nhdr .mhd .mha .nii .nii.gz .hdr .vtk .mrc .map
 // .ccp4 .mrcs .tif .tiff .raw ...), else from its first bytes; a directory from the files in it
-// (.tif/.tiff: a TIFF stack). Fails, naming the file, if neither tells.
+// (.tif/.tiff: a TIFF stack); FILE.h5:/dataset is HDF5. Fails, naming the file, if neither
+// tells.
 Result<InputFormat> detectFormat(const std::string& path);
 
 // What some formats need besides the path: the array to read (a VTK XML PointData array's
