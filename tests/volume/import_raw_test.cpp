@@ -138,6 +138,14 @@ TEST(ImportRaw, BrokenFiles) {
     writeFile(dir.file("long.raw.gz"), gzipBytes(bytes + "extra"));
     expectFailure(dir.file("long.raw.gz"), InputFormat::kRaw,
                   {"long.raw.gz", "5 bytes more", "wrong dims"}, p);
+    // Bytes after the end of the gzip stream (not another gzip member) are refused, as gzip -t
+    // warns of them; a second member is data (tested above).
+    writeFile(dir.file("garbage.raw.gz"), gz + std::string(7, '\0'));
+    expectFailure(dir.file("garbage.raw.gz"), InputFormat::kRaw,
+                  {"garbage.raw.gz", "7 bytes after the end of the compressed stream"}, p);
+    writeFile(dir.file("text.raw.gz"), gz + "not gzip");
+    expectFailure(dir.file("text.raw.gz"), InputFormat::kRaw,
+                  {"text.raw.gz", "8 bytes after the end", "trailing garbage"}, p);
     // A gzip file named .raw: the size check fails and says why.
     writeFile(dir.file("hidden.raw"), gz);
     expectFailure(dir.file("hidden.raw"), InputFormat::kRaw, {"hidden.raw", "gzip"}, p);

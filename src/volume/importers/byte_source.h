@@ -19,6 +19,8 @@ public:
     virtual Result<uint64_t> readSome(void* dst, uint64_t n) = 0;
     // Bytes taken from the underlying file(s) so far (compressed bytes for an inflater).
     virtual uint64_t inputBytes() const = 0;
+    // Bytes of the file after the end of a compressed stream, once it has ended (0 otherwise).
+    virtual uint64_t trailingBytes() const { return 0; }
 };
 
 }  // namespace vmdsm::volume

@@ -128,7 +128,7 @@ public:
         return got;
     }
     uint64_t inputBytes() const override { return pos_ - start_ - zs_.avail_in; }
-    uint64_t trailingBytes() const { return trailing_; }
+    uint64_t trailingBytes() const override { return trailing_; }
     bool ended() const { return ended_; }
 
 private:
@@ -387,6 +387,13 @@ Status VoxelStream::finish() {
                     " bytes more than ", s_.dims[0], " x ", s_.dims[1], " x ", s_.dims[2], " ",
                     sampleTypeName(s_.sampleType), " needs (", s_.dataBytes(),
                     " bytes); wrong dims, type or offset?");
+    // Bytes after the end of the last gzip member are not part of the data: gzip -t warns of
+    // "trailing garbage"; a truncated copy, a wrong concatenation or a damaged file looks like
+    // this, so it is refused rather than ignored.
+    if (const uint64_t trailing = src_->trailingBytes(); trailing > 0 && !s_.trailingAllowed)
+        return fail(s_.dataPath, ": ", trailing, " bytes after the end of the compressed ",
+                    "stream (trailing garbage: the file is damaged or was not written as one ",
+                    "gzip stream)");
     return {};
 }
 
