@@ -29,6 +29,10 @@ Result<VolumeHeader> parseHeader(int fd, const std::string& path, uint64_t fileS
     if (j.is_discarded()) return fail(path, ": header is not valid JSON");
     auto h = VolumeHeader::fromJson(j, path);
     if (!h) return h.error();
+    // The bricks must not overlap the header: they start on a page after its last byte.
+    if (h->dataOffset < alignUp(16 + len, kPageAlign))
+        return fail(path, ": header field 'data_offset' = ", h->dataOffset,
+                    " points into the header, which ends at byte ", 16 + len);
     if (h->fileBytes != fileSize)
         return fail(path, ": file has ", fileSize, " bytes but its header says ", h->fileBytes,
                     " (truncated or damaged)");

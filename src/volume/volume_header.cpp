@@ -1,10 +1,38 @@
 #include "volume/volume_header.h"
 
+#include <zlib.h>
+
+#include <cinttypes>
+#include <cstdio>
+
+#include "volume/macrocell_grid.h"
+
 namespace vmdsm::volume {
 
 using nlohmann::json;
 
+namespace {
+
+// The header's own checksum: CRC-32 (zlib) of the compact JSON text of every other field.
+// nlohmann::json keeps object keys sorted, so the text is the same after a parse and a dump.
+std::string headerChecksum(const json& withoutChecksum) {
+    const std::string text = withoutChecksum.dump();
+    const uLong crc = ::crc32(::crc32(0L, Z_NULL, 0), reinterpret_cast<const Bytef*>(text.data()),
+                              uInt(text.size()));
+    char hex[9];
+    std::snprintf(hex, sizeof hex, "%08" PRIx32, uint32_t(crc));
+    return hex;
+}
+
+}  // namespace
+
 json VolumeHeader::toJson() const {
+    json j = toJsonWithoutChecksum();
+    j[kChecksumKey] = headerChecksum(j);
+    return j;
+}
+
+json VolumeHeader::toJsonWithoutChecksum() const {
     json levels = json::array();
     for (const auto& l : macrocellLevels) levels.push_back({l[0], l[1], l[2]});
     const uint64_t edge = shape.edge();
@@ -111,6 +139,34 @@ Result<VolumeHeader> VolumeHeader::fromJson(const json& j, const std::string& pa
         return fail(path, ": header field 'macrocells.offset' is inconsistent");
     if (h.fileBytes != h.macrocellOffset + h.macrocellBytes)
         return fail(path, ": header field 'file_bytes' is inconsistent");
+    // The layout the writer produces, exactly: the macrocells start at the first page after the
+    // bricks, and their levels and size are the ones dims and the macrocell parameters give.
+    if (h.macrocellOffset != alignUp(h.dataOffset + h.dataBytes, kPageAlign))
+        return fail(path, ": header field 'macrocells.offset' = ", h.macrocellOffset,
+                    " is not the first page after the bricks (", h.dataOffset, " + ", h.dataBytes,
+                    " bytes)");
+    const std::vector<Dims3> expected = MacrocellGrid::levelDims(h.dims, h.macrocell);
+    if (h.macrocellLevels != expected)
+        return fail(path, ": header field 'macrocells.levels' does not match dims and the ",
+                    "macrocell parameters (", expected.size(), " levels expected)");
+    uint64_t cells = 0;
+    for (const Dims3& l : expected) cells += l[0] * l[1] * l[2];
+    if (h.macrocellBytes != cells * 2 * sizeof(float))
+        return fail(path, ": header field 'macrocells.bytes' = ", h.macrocellBytes, " but ",
+                    cells, " macrocells need ", cells * 2 * sizeof(float));
+    // Last, so that a field that is wrong on its own is named above; this finds the rest of a
+    // damaged or edited header. Headers written before the checksum existed have none.
+    if (auto it = j.find(kChecksumKey); it != j.end()) {
+        if (!it->is_string())
+            return fail(path, ": header field '", kChecksumKey, "' is not a string");
+        json rest = j;
+        rest.erase(kChecksumKey);
+        const std::string want = headerChecksum(rest);
+        if (it->get<std::string>() != want)
+            return fail(path, ": header checksum mismatch (stored ", it->get<std::string>(),
+                        ", computed ", want, "): the header was damaged or edited");
+        h.hasChecksum = true;
+    }
     return h;
 }
 

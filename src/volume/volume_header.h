@@ -9,7 +9,10 @@
 //                     nx·ny·nz (min, max) float32 pairs, x slowest (MacrocellGrid)
 // dataOffset and macrocellOffset are multiples of 4096 so the data can be mmapped. The header is
 // written last, after the data has been flushed, and the file is renamed into place only then:
-// a file without the magic, or whose size differs from "file_bytes", is never accepted.
+// a file without the magic, or whose size differs from "file_bytes", is never accepted. Every
+// offset and length is checked against that layout (data after the header's pages, macrocells on
+// the first page after the bricks, their levels and size from dims), and the header carries a
+// CRC-32 of itself ("header_crc32"), checked last, so an edited or damaged header is refused.
 //
 // Plain value type.
 #pragma once
@@ -51,8 +54,13 @@ struct VolumeHeader {
     uint64_t macrocellBytes = 0;
     uint64_t fileBytes = 0;
     nlohmann::json provenance = nlohmann::json::object();  // source, command, created, ...
+    bool hasChecksum = false;  // read: the header carried "header_crc32" (and it matched)
 
+    static constexpr const char* kChecksumKey = "header_crc32";
+
+    // Every field, and "header_crc32": the CRC-32 of the compact JSON of all the others.
     nlohmann::json toJson() const;
+    nlohmann::json toJsonWithoutChecksum() const;
     // Validates every field; errors name `path` and the field.
     static Result<VolumeHeader> fromJson(const nlohmann::json& j, const std::string& path);
     Result<BrickLayout> layout() const { return BrickLayout::create(dims, voxelType, shape); }

@@ -1,7 +1,10 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
+#include <zlib.h>
 
 #include <cmath>
+#include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <random>
@@ -111,6 +114,106 @@ TEST(Dataset, RejectsTruncatedAndForeignFiles) {
     v = BrickedVolume::open((dir / "missing.vmdsm").string());
     ASSERT_FALSE(v.ok());
     EXPECT_NE(v.message().find("No such file"), std::string::npos) << v.message();
+}
+
+// Rewrites the JSON header of a dataset in place after `edit` (zeros fill the old length), and,
+// if `reseal`, with a checksum that matches the edited header, so that the layout checks behind
+// the checksum are the ones tested.
+template <typename Edit>
+void editHeader(const std::string& path, Edit edit, bool reseal) {
+    std::fstream f(path, std::ios::in | std::ios::out | std::ios::binary);
+    ASSERT_TRUE(f.good()) << path;
+    char head[16];
+    f.read(head, 16);
+    uint64_t len;
+    std::memcpy(&len, head + 8, 8);
+    std::string text(len, '\0');
+    f.read(text.data(), std::streamsize(len));
+    nlohmann::json j = nlohmann::json::parse(text);
+    ASSERT_TRUE(j.contains(VolumeHeader::kChecksumKey)) << "the writer stores a header checksum";
+    edit(j);
+    if (reseal) {
+        // The checksum is the CRC-32 (zlib) of the compact text of every other field, in hex.
+        nlohmann::json rest = j;
+        rest.erase(VolumeHeader::kChecksumKey);
+        const std::string t = rest.dump();
+        char hex[9];
+        std::snprintf(hex, sizeof hex, "%08lx",
+                      ::crc32(::crc32(0L, Z_NULL, 0), reinterpret_cast<const Bytef*>(t.data()),
+                              uInt(t.size())));
+        j[VolumeHeader::kChecksumKey] = std::string(hex);
+    }
+    const std::string out = j.dump(2);
+    ASSERT_LT(out.size(), kHeaderReserve - 16);
+    const uint64_t newLen = out.size();
+    std::memcpy(head + 8, &newLen, 8);
+    f.seekp(0);
+    f.write(head, 16);
+    f.write(out.data(), std::streamsize(out.size()));
+    if (out.size() < len) {
+        const std::string zeros(len - out.size(), '\0');
+        f.write(zeros.data(), std::streamsize(zeros.size()));
+    }
+    ASSERT_TRUE(f.good());
+}
+
+TEST(Dataset, HeaderOffsetsLengthsAndChecksumAreChecked) {
+    const auto dir = tempDir();
+    const std::string path = (dir / "h.vmdsm").string();
+    auto make = [&] {
+        ASSERT_TRUE(writeDataset<uint8_t>(path, {40, 40, 40}, [](auto x, auto, auto) {
+                        return uint8_t(x);
+                    }).ok());
+    };
+    auto expectRefused = [&](const char* what, std::initializer_list<const char*> words) {
+        auto v = BrickedVolume::open(path);
+        ASSERT_FALSE(v.ok()) << what << ": accepted";
+        EXPECT_NE(v.message().find(path), std::string::npos) << v.message();
+        for (const char* w : words)
+            EXPECT_NE(v.message().find(w), std::string::npos) << what << ": " << v.message();
+    };
+    make();
+    ASSERT_TRUE(BrickedVolume::open(path).ok());
+    EXPECT_TRUE(BrickedVolume::open(path)->header().hasChecksum);
+
+    // The bricks moved into the header's reserved pages: the macrocells no longer follow them.
+    editHeader(path, [](nlohmann::json& j) { j["data_offset"] = 4096; }, true);
+    expectRefused("data_offset 4096", {"macrocells.offset", "not the first page after"});
+    make();
+    // ... and the same edit without resealing is also caught by the checksum or the layout.
+    editHeader(path, [](nlohmann::json& j) { j["data_offset"] = 4096; }, false);
+    expectRefused("data_offset 4096 unsealed", {"macrocells.offset"});
+    make();
+    editHeader(path, [](nlohmann::json& j) { j["data_offset"] = 0; }, true);
+    expectRefused("data_offset 0", {"data_offset"});
+    make();
+    editHeader(path, [](nlohmann::json& j) { j["macrocells"]["levels"][0][0] = 9; }, true);
+    expectRefused("levels", {"macrocells.levels", "does not match"});
+    make();
+    editHeader(path, [](nlohmann::json& j) {
+        j["macrocells"]["bytes"] = 8;
+        j["file_bytes"] = j["macrocells"]["offset"].get<uint64_t>() + 8;
+    }, true);
+    expectRefused("macrocell bytes", {"macrocells.bytes", "macrocells need"});
+    // A field that is valid on its own, edited: only the checksum can tell.
+    make();
+    editHeader(path, [](nlohmann::json& j) { j["spacing"] = {2.0, 1.0, 1.0}; }, false);
+    expectRefused("spacing edited", {"header checksum mismatch", "damaged or edited"});
+    make();
+    editHeader(path, [](nlohmann::json& j) { j["value_range"] = {0.0, 1000.0}; }, false);
+    expectRefused("value range edited", {"header checksum mismatch"});
+    // The same edits resealed are accepted (the checksum is what refused them), and so is a
+    // header written before checksums existed.
+    make();
+    editHeader(path, [](nlohmann::json& j) { j["spacing"] = {2.0, 1.0, 1.0}; }, true);
+    auto v = BrickedVolume::open(path);
+    ASSERT_TRUE(v.ok()) << v.message();
+    EXPECT_EQ(v->header().spacing[0], 2.0);
+    make();
+    editHeader(path, [](nlohmann::json& j) { j.erase(VolumeHeader::kChecksumKey); }, false);
+    v = BrickedVolume::open(path);
+    ASSERT_TRUE(v.ok()) << v.message();
+    EXPECT_FALSE(v->header().hasChecksum);
 }
 
 TEST(Dataset, FailedWriteLeavesNothingBehind) {
