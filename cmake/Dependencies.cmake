@@ -14,6 +14,8 @@ find_package(ZLIB REQUIRED)
 find_package(TIFF REQUIRED)
 find_package(EXPAT REQUIRED)
 find_package(HDF5 REQUIRED COMPONENTS C)
+# DCMTK for DICOM series (libdcmtk-dev; its CMake config is clean on Debian 12).
+find_package(DCMTK REQUIRED CONFIG)
 # libcrypto's HMAC-SHA256 authenticates peers (src/net/auth.h).
 find_package(OpenSSL REQUIRED COMPONENTS Crypto)
 if(VMDSM_BUILD_TESTS)

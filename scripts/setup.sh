@@ -16,6 +16,7 @@ PACKAGES=(
   libtiff-dev           # TIFF stacks (vmdsm brick)
   libexpat1-dev         # VTK XML image data (.vti)
   libhdf5-dev           # HDF5 datasets
+  libdcmtk-dev          # DICOM series (DCMTK)
   libssl-dev            # HMAC-SHA256 peer authentication
   libboost-dev          # Boost.Beast HTTP/WebSocket for the viewer
   libjpeg-dev           # JPEG frames for the viewer

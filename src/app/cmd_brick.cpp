@@ -219,17 +219,19 @@ int runBrick(const BrickArgs& a, bool nanToGiven) {
 void addBrickCommand(CLI::App& app, int& exitCode) {
     auto* cmd = app.add_subcommand(
         "brick",
-        "Import a volume (raw, NRRD, MetaImage, NIfTI-1, VTK legacy, MRC/CCP4, TIFF stack, VTK XML, HDF5) into a "
+        "Import a volume (raw, NRRD, MetaImage, NIfTI-1, VTK legacy, MRC/CCP4, TIFF stack, VTK XML, HDF5, DICOM) into a "
         "bricked dataset, out of core and multi-threaded");
     auto a = std::make_shared<BrickArgs>();
-    cmd->add_option("INPUT", a->input, "Input volume file (or a directory of TIFF slices)")
+    cmd->add_option("INPUT", a->input, "Input volume file (or a directory of TIFF or DICOM slices, or a DICOMDIR)")
         ->required();
     cmd->add_option("-o,--output", a->output, "Output bricked dataset (.vmdsm)")->required();
     cmd->add_option("--format", a->format, "Input format (default: from the name, else the contents)")
-        ->check(CLI::IsMember({"auto", "raw", "nrrd", "mhd", "nifti", "vtk", "mrc", "tiff", "vti", "hdf5"}));
+        ->check(CLI::IsMember({"auto", "raw", "nrrd", "mhd", "nifti", "vtk", "mrc", "tiff", "vti",
+                               "hdf5", "dicom"}));
     cmd->add_option("--array", a->array,
                     "VTK XML: the PointData array to read (default: the Scalars attribute, else "
-                    "the first one-component array); HDF5: the dataset path (or FILE.h5:/path)");
+                    "the first one-component array); HDF5: the dataset path (or FILE.h5:/path); DICOM: the series "
+                    "(SeriesInstanceUID or SeriesNumber) when there are several");
     cmd->add_option("--dims", a->dims, "Raw input: X Y Z (x fastest in the file)")->expected(3);
     cmd->add_option("--type", a->type,
                     "Raw input: voxel type uint8|uint16|int16|float32 (also int8, int32, uint32, "
@@ -257,7 +259,8 @@ void addBrickCommand(CLI::App& app, int& exitCode) {
         "order; 8/16/32-bit integer or float grey-scale), VTK XML image data (.vti: ascii, base64 "
         "or appended raw/base64 arrays, zlib-compressed or not; --array picks the array), HDF5 (.h5 "
         ".hdf5: a 3-D dataset named as FILE.h5:/group/dataset or with --array, contiguous or "
-        "chunked and compressed); raw, NIfTI and MRC files may be gzipped "
+        "chunked and compressed), DICOM series (a directory of one series' slices or a DICOMDIR; "
+        "ordered by ImagePositionPatient, rescale applied, any transfer syntax DCMTK decodes); raw, NIfTI and MRC files may be gzipped "
         "whole (.gz). The format comes from the name, else from the first bytes.\n"
         "Memory: --memory bounds the whole process (default 1G, suffixes K M G T), whatever the "
         "input size; the bricker says before it writes anything if the bound is too small.\n"

@@ -4,4 +4,5 @@ add_library(vmdsm_volume ${VMDSM_VOLUME_SOURCES})
 target_include_directories(vmdsm_volume PUBLIC ${PROJECT_SOURCE_DIR}/src)
 target_link_libraries(vmdsm_volume
   PUBLIC nlohmann_json::nlohmann_json Threads::Threads ZLIB::ZLIB
-  PRIVATE vmdsm_warnings TIFF::TIFF EXPAT::EXPAT hdf5::hdf5)
+  PRIVATE vmdsm_warnings TIFF::TIFF EXPAT::EXPAT hdf5::hdf5
+          DCMTK::dcmdata DCMTK::dcmjpeg DCMTK::dcmjpls DCMTK::ofstd DCMTK::oflog)

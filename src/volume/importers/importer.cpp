@@ -20,6 +20,7 @@ std::optional<InputFormat> parseInputFormat(std::string_view name) {
     if (n == "tiff" || n == "tif") return InputFormat::kTiff;
     if (n == "vti" || n == "vtkxml") return InputFormat::kVtkXml;
     if (n == "hdf5" || n == "h5") return InputFormat::kHdf5;
+    if (n == "dicom" || n == "dcm") return InputFormat::kDicom;
     return std::nullopt;
 }
 
@@ -35,6 +36,7 @@ std::string_view inputFormatName(InputFormat f) {
         case InputFormat::kTiff: return "tiff";
         case InputFormat::kVtkXml: return "vti";
         case InputFormat::kHdf5: return "hdf5";
+        case InputFormat::kDicom: return "dicom";
     }
     return "unknown";
 }
@@ -55,10 +57,21 @@ Result<InputFormat> detectFormat(const std::string& path) {
             const std::string n = text::lower(it->path().filename().string());
             if (text::endsWith(n, ".tif") || text::endsWith(n, ".tiff")) return InputFormat::kTiff;
         }
-        return fail(path, ": is a directory without .tif/.tiff files (a directory is read as a "
-                          "TIFF stack)");
+        // Else DICOM if it holds a DICOMDIR, a .dcm file or a file with the DICM marker.
+        for (std::filesystem::directory_iterator it(path, ec), end; !ec && it != end;
+             it.increment(ec)) {
+            const std::string n = text::lower(it->path().filename().string());
+            if (n == "dicomdir" || text::endsWith(n, ".dcm")) return InputFormat::kDicom;
+            if (!it->is_regular_file(ec) || n.empty() || n[0] == '.') continue;
+            auto head = text::readFilePrefix(it->path().string(), 132);
+            if (head && head->size() == 132 && head->compare(128, 4, "DICM") == 0)
+                return InputFormat::kDicom;
+        }
+        return fail(path, ": is a directory without .tif/.tiff or DICOM files (a directory is "
+                          "read as a TIFF stack or a DICOM series)");
     }
     std::string name = text::lower(std::filesystem::path(path).filename().string());
+    if (name == "dicomdir") return InputFormat::kDicom;
     if (text::endsWith(name, ".gz")) name.resize(name.size() - 3);
     struct Ext {
         const char* ext;
@@ -75,6 +88,7 @@ Result<InputFormat> detectFormat(const std::string& path) {
         {".vti", InputFormat::kVtkXml},  {".h5", InputFormat::kHdf5},
         {".hdf5", InputFormat::kHdf5},  {".he5", InputFormat::kHdf5},
         {".bin", InputFormat::kRaw},    {".dat", InputFormat::kRaw},
+        {".dcm", InputFormat::kDicom},
     };
     for (const Ext& e : kExt)
         if (text::endsWith(name, e.ext)) return e.f;
@@ -100,6 +114,7 @@ Result<InputFormat> detectFormat(const std::string& path) {
                           std::memcmp(h.data(), "MM\0+", 4) == 0))
         return InputFormat::kTiff;
     if (text::startsWith(h, "\x89HDF\r\n\x1a\n")) return InputFormat::kHdf5;
+    if (h.size() >= 132 && h.compare(128, 4, "DICM") == 0) return InputFormat::kDicom;
     if (text::startsWith(h, "<?xml") || text::startsWith(h, "<VTKFile")) {
         if (h.find("<VTKFile") != std::string::npos) return InputFormat::kVtkXml;
     }
@@ -126,8 +141,10 @@ Result<ImportSource> importVolume(const std::string& path, InputFormat f,
             return fail(path, ": raw data needs its dims and voxel type (--dims X Y Z --type T)");
         return importRaw(path, *raw);
     }
-    if (!options.array.empty() && f != InputFormat::kVtkXml && f != InputFormat::kHdf5)
-        return fail(path, ": --array names a VTK XML array or an HDF5 dataset, but this is a ",
+    if (!options.array.empty() && f != InputFormat::kVtkXml && f != InputFormat::kHdf5 &&
+        f != InputFormat::kDicom)
+        return fail(path, ": --array names a VTK XML array, an HDF5 dataset or a DICOM series, "
+                    "but this is a ",
                     inputFormatName(f), " file");
     if (raw)
         return fail(path, ": --dims/--type/--endian/--skip are for raw input, but this is a ",
@@ -149,6 +166,7 @@ Result<ImportSource> importVolume(const std::string& path, InputFormat f,
         case InputFormat::kTiff: return importTiff(path);
         case InputFormat::kVtkXml: return textHeader(importVtkXml(path, options.array));
         case InputFormat::kHdf5: return importHdf5(path, options.array);
+        case InputFormat::kDicom: return importDicom(path, options.array);
         default: break;
     }
     return fail(path, ": unknown format");

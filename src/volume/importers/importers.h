@@ -32,6 +32,10 @@
 //              3-D dataset) of 8/16/32-bit integers or 32/64-bit floats, contiguous or chunked
 //              with any filter the library has; read by hyperslabs of whole z-planes (C order:
 //              HDF5 dims [d0, d1, d2] are z, y, x).
+//   DICOM      DCMTK: single-frame grey-scale slices of one series (a directory, or the files a
+//              DICOMDIR references), ordered by ImagePositionPatient along the slice normal,
+//              evenly spaced; RescaleSlope/Intercept applied (integer type when integral, else
+//              float32); any transfer syntax DCMTK decodes; decoded slice by slice.
 //
 // Pure functions of the files they read; safe from any thread.
 #pragma once
@@ -64,20 +68,26 @@ Result<ImportSource> importTiff(const std::string& path);
 Result<ImportSource> importVtkXml(const std::string& path, const std::string& array = "");
 // `path`: FILE or FILE:/group/dataset; `dataset` (if not "") must agree with the latter.
 Result<ImportSource> importHdf5(const std::string& path, const std::string& dataset = "");
+// `path`: a directory holding one series' slices, a DICOMDIR, or a directory with a DICOMDIR.
+// `series`: a SeriesInstanceUID or SeriesNumber choosing one of several series; "" for the only
+// one.
+Result<ImportSource> importDicom(const std::string& path, const std::string& series = "");
 
-enum class InputFormat { kAuto, kRaw, kNrrd, kMetaImage, kNifti, kVtk, kMrc, kTiff, kVtkXml, kHdf5 };
+enum class InputFormat { kAuto, kRaw, kNrrd, kMetaImage, kNifti, kVtk, kMrc, kTiff, kVtkXml, kHdf5,
+                         kDicom };
 // "auto", "raw", "nrrd", "mhd" (or "mha", "metaimage"), "nifti", "vtk", "mrc" (or "ccp4"),
-// "tiff" (or "tif"), "vti", "hdf5" (or "h5").
+// "tiff" (or "tif"), "vti", "hdf5" (or "h5"), "dicom" (or "dcm").
 std::optional<InputFormat> parseInputFormat(std::string_view name);
 std::string_view inputFormatName(InputFormat f);
 // The format of `path`: from its name (.nrrd .nhdr .mhd .mha .nii .nii.gz .hdr .vtk .mrc .map
 // .ccp4 .mrcs .tif .tiff .raw ...), else from its first bytes; a directory from the files in it
-// (.tif/.tiff: a TIFF stack); FILE.h5:/dataset is HDF5. Fails, naming the file, if neither
-// tells.
+// (.tif/.tiff: a TIFF stack; a DICOMDIR, .dcm files or files with the DICM marker: a DICOM
+// series); a file named DICOMDIR is DICOM; FILE.h5:/dataset is HDF5. Fails, naming the file, if
+// neither tells.
 Result<InputFormat> detectFormat(const std::string& path);
 
 // What some formats need besides the path: the array to read (a VTK XML PointData array's
-// Name, or an HDF5 dataset's path).
+// Name, an HDF5 dataset's path, or a DICOM SeriesInstanceUID or SeriesNumber).
 struct ImportOptions {
     std::string array;
 };

@@ -1,0 +1,362 @@
+// DICOM importer: series written by DCMTK itself from a known volume (12-bit CT with an
+// intercept, signed 16-bit, 8-bit in implicit VR, an integral slope, a non-integral slope, and
+// the transfer syntaxes big-endian explicit, deflate, RLE, JPEG lossless and JPEG-LS lossless),
+// with file names in another order than the slice positions, a coronal stack, and a DICOMDIR
+// written by DCMTK's DicomDirInterface; checked voxel for voxel through the bricker. Bad input:
+// two series in one directory (and --array choosing one), a missing slice (uneven spacing), a
+// slice of other dims, a duplicated position, RGB slices, a truncated slice, a non-DICOM file
+// in the directory, a directory without DICOM; each refused naming the file(s) and the reason,
+// nothing left behind.
+#include <gtest/gtest.h>
+
+#include <dcmtk/config/osconfig.h>
+#include <dcmtk/dcmdata/dcddirif.h>
+#include <dcmtk/dcmdata/dcrleerg.h>
+#include <dcmtk/dcmdata/dctk.h>
+#include <dcmtk/dcmjpeg/djencode.h>
+#include <dcmtk/dcmjpeg/djrplol.h>
+#include <dcmtk/dcmjpls/djencode.h>
+#include <dcmtk/dcmjpls/djrparam.h>
+
+#include "import_test_util.h"
+
+namespace vmdsm::volume {
+namespace {
+
+using namespace testutil;
+
+struct DicomOptions {
+    uint16_t bitsAllocated = 16, bitsStored = 12;
+    bool signedPixels = false;
+    double slope = 1, intercept = -1024;
+    E_TransferSyntax xfer = EXS_LittleEndianExplicit;
+    std::string series = "1.2.826.0.1.3680043.9.9999.1";
+    std::string orientation = "1\\0\\0\\0\\1\\0";
+    int axis = 2;  // the patient axis the positions advance along
+    double dz = 2.5;
+    bool rgb = false;
+    // false: no RescaleSlope/RescaleIntercept, no PixelSpacing element.
+    bool rescaleTags = true, spacingTag = true;
+};
+
+// Raw stored values (within the bits), x fastest, z slowest.
+std::vector<int32_t> rawValues(Dims3 d, const DicomOptions& o, uint32_t seed) {
+    std::mt19937 rng(seed);
+    std::vector<int32_t> v(d[0] * d[1] * d[2]);
+    const int64_t span = int64_t(1) << o.bitsStored;
+    for (auto& x : v) {
+        const int64_t r = int64_t(rng() % uint64_t(span));
+        x = int32_t(o.signedPixels ? r - span / 2 : r);
+    }
+    return v;
+}
+
+// Writes slice z of the volume (`d` the slice's dims; z indexes `raw` of dims `d`).
+void writeSlice(const std::string& path, Dims3 d, const std::vector<int32_t>& raw, uint64_t z,
+                const DicomOptions& o) {
+    DcmFileFormat ff;
+    DcmDataset* ds = ff.getDataset();
+    char uid[100];
+    ds->putAndInsertString(DCM_SOPClassUID, UID_CTImageStorage);
+    ds->putAndInsertString(DCM_SOPInstanceUID,
+                           dcmGenerateUniqueIdentifier(uid, SITE_INSTANCE_UID_ROOT));
+    ds->putAndInsertString(DCM_StudyInstanceUID, "1.2.826.0.1.3680043.9.9999.0");
+    ds->putAndInsertString(DCM_SeriesInstanceUID, o.series.c_str());
+    ds->putAndInsertString(DCM_SeriesNumber, o.series.substr(o.series.size() - 1).c_str());
+    ds->putAndInsertString(DCM_SeriesDescription,
+                           ("test " + o.series.substr(o.series.size() - 1)).c_str());
+    ds->putAndInsertString(DCM_InstanceNumber, std::to_string(z + 1).c_str());
+    ds->putAndInsertString(DCM_PatientName, "Phantom^Test");
+    ds->putAndInsertString(DCM_PatientID, "P1");
+    ds->putAndInsertString(DCM_StudyDate, "20260101");
+    ds->putAndInsertString(DCM_StudyTime, "120000");
+    ds->putAndInsertString(DCM_StudyID, "1");
+    ds->putAndInsertString(DCM_AccessionNumber, "A1");
+    ds->putAndInsertString(DCM_Modality, "CT");
+    ds->putAndInsertUint16(DCM_Rows, uint16_t(d[1]));
+    ds->putAndInsertUint16(DCM_Columns, uint16_t(d[0]));
+    const uint16_t spp = o.rgb ? 3 : 1;
+    ds->putAndInsertUint16(DCM_SamplesPerPixel, spp);
+    ds->putAndInsertString(DCM_PhotometricInterpretation, spp == 1 ? "MONOCHROME2" : "RGB");
+    if (spp == 3) ds->putAndInsertUint16(DCM_PlanarConfiguration, 0);
+    ds->putAndInsertUint16(DCM_BitsAllocated, o.bitsAllocated);
+    ds->putAndInsertUint16(DCM_BitsStored, o.bitsStored);
+    ds->putAndInsertUint16(DCM_HighBit, uint16_t(o.bitsStored - 1));
+    ds->putAndInsertUint16(DCM_PixelRepresentation, o.signedPixels ? 1 : 0);
+    double pos[3] = {-10.0, 20.0, 30.0};
+    pos[o.axis] += double(z) * o.dz;
+    char buf[256];
+    std::snprintf(buf, sizeof buf, "%.6f\\%.6f\\%.6f", pos[0], pos[1], pos[2]);
+    ds->putAndInsertString(DCM_ImagePositionPatient, buf);
+    ds->putAndInsertString(DCM_ImageOrientationPatient, o.orientation.c_str());
+    // Row spacing (y) \ column spacing (x).
+    if (o.spacingTag) ds->putAndInsertString(DCM_PixelSpacing, "0.75\\0.5");
+    if (o.rescaleTags) {
+        std::snprintf(buf, sizeof buf, "%.10g", o.slope);
+        ds->putAndInsertString(DCM_RescaleSlope, buf);
+        std::snprintf(buf, sizeof buf, "%.10g", o.intercept);
+        ds->putAndInsertString(DCM_RescaleIntercept, buf);
+    }
+    const uint64_t plane = d[0] * d[1], n = plane * spp;
+    if (o.bitsAllocated == 16) {
+        std::vector<Uint16> px(n);
+        for (uint64_t i = 0; i < n; ++i) px[i] = Uint16(raw[z * plane + i / spp] & 0xffff);
+        ASSERT_TRUE(ds->putAndInsertUint16Array(DCM_PixelData, px.data(), n).good());
+    } else {
+        std::vector<Uint8> px(n);
+        for (uint64_t i = 0; i < n; ++i) px[i] = Uint8(raw[z * plane + i / spp] & 0xff);
+        ASSERT_TRUE(ds->putAndInsertUint8Array(DCM_PixelData, px.data(), n).good());
+    }
+    if (DcmXfer(o.xfer).isEncapsulated()) {
+        DJ_RPLossless jpeg;
+        DJLSRepresentationParameter jpegLs(0, OFTrue);
+        const DcmRepresentationParameter* rp = nullptr;
+        if (o.xfer == EXS_JPEGProcess14SV1) rp = &jpeg;
+        if (o.xfer == EXS_JPEGLSLossless) rp = &jpegLs;
+        const OFCondition c = ds->chooseRepresentation(o.xfer, rp);
+        ASSERT_TRUE(c.good()) << c.text();
+        ASSERT_TRUE(ds->canWriteXfer(o.xfer));
+    }
+    const OFCondition c = ff.saveFile(path.c_str(), o.xfer);
+    ASSERT_TRUE(c.good()) << path << ": " << c.text();
+}
+
+// The series in dir (created), files named so that name order is the reverse of z order.
+void writeSeries(const fs::path& dir, Dims3 d, const std::vector<int32_t>& raw,
+                 const DicomOptions& o, const std::string& stem = "IM") {
+    fs::create_directories(dir);
+    for (uint64_t z = 0; z < d[2]; ++z)
+        writeSlice((dir / (stem + std::to_string(1000 - z))).string(), d, raw, z, o);
+}
+
+Synthetic expected(Dims3 d, const std::vector<int32_t>& raw, const DicomOptions& o,
+                   SampleType t) {
+    Synthetic s;
+    s.dims = d;
+    s.type = t;
+    for (int32_t r : raw)
+        s.v.push_back(t == SampleType::kFloat32 ? double(float(r * o.slope + o.intercept))
+                                                : r * o.slope + o.intercept);
+    return s;
+}
+
+void registerEncoders() {
+    static const bool once = [] {
+        DcmRLEEncoderRegistration::registerCodecs();
+        DJEncoderRegistration::registerCodecs();
+        // Raw (not "cooked") encoding without FF padding: DCMTK 3.6.7's cooked JPEG-LS path
+        // writes before its buffer in fixPaddingIfNecessary (found by valgrind).
+        DJLSEncoderRegistration::registerCodecs(0, 0, 0, 0, /*preferCookedEncoding=*/OFFalse, 0,
+                                                OFTrue, EJLSUC_default, OFFalse,
+                                                DJLSCodecParameter::interleaveDefault,
+                                                /*useFFbitstreamPadding=*/OFFalse);
+        return true;
+    }();
+    (void)once;
+}
+
+TEST(ImportDicom, SeriesOfEveryKindAndTransferSyntax) {
+    registerEncoders();
+    TempDir dir;
+    const Dims3 d{14, 11, 9};
+    struct Case {
+        const char* name;
+        DicomOptions o;
+        SampleType type;
+    };
+    std::vector<Case> cases;
+    cases.push_back({"ct12", DicomOptions{}, SampleType::kInt16});
+    DicomOptions s16;
+    s16.bitsStored = 16;
+    s16.signedPixels = true;
+    s16.intercept = 0;
+    cases.push_back({"signed16", s16, SampleType::kInt16});
+    DicomOptions u16;  // 16 bits stored with an intercept: int32, stored as float32 (exact)
+    u16.bitsStored = 16;
+    cases.push_back({"u16", u16, SampleType::kInt32});
+    DicomOptions u8;
+    u8.bitsAllocated = 8;
+    u8.bitsStored = 8;
+    u8.intercept = 0;
+    u8.xfer = EXS_LittleEndianImplicit;  // 8-bit pixels in an OW element
+    cases.push_back({"u8implicit", u8, SampleType::kUint8});
+    DicomOptions slope2;
+    slope2.slope = 2;
+    slope2.intercept = -3000;
+    cases.push_back({"slope2", slope2, SampleType::kInt16});
+    DicomOptions slope;
+    slope.slope = 0.5;
+    slope.intercept = 1.25;
+    cases.push_back({"slope", slope, SampleType::kFloat32});
+    DicomOptions big;
+    big.xfer = EXS_BigEndianExplicit;
+    cases.push_back({"bigendian", big, SampleType::kInt16});
+    DicomOptions deflate;
+    deflate.xfer = EXS_DeflatedLittleEndianExplicit;
+    cases.push_back({"deflate", deflate, SampleType::kInt16});
+    DicomOptions rle;
+    rle.xfer = EXS_RLELossless;
+    cases.push_back({"rle", rle, SampleType::kInt16});
+    DicomOptions jpeg;
+    jpeg.xfer = EXS_JPEGProcess14SV1;
+    jpeg.intercept = 0;
+    cases.push_back({"jpegll", jpeg, SampleType::kUint16});
+    DicomOptions jpegLs;
+    jpegLs.xfer = EXS_JPEGLSLossless;
+    cases.push_back({"jpegls", jpegLs, SampleType::kInt16});
+    DicomOptions coronal;
+    coronal.orientation = "1\\0\\0\\0\\0\\-1";  // normal = +y
+    coronal.axis = 1;
+    coronal.dz = 1.5;
+    cases.push_back({"coronal", coronal, SampleType::kInt16});
+    DicomOptions bare;  // no rescale or spacing tags: slope 1, intercept 0, x/y spacing 1
+    bare.rescaleTags = bare.spacingTag = false;
+    bare.intercept = 0;
+    cases.push_back({"bare", bare, SampleType::kUint16});
+    DicomOptions descending;  // positions decreasing along the normal as z grows in `raw`
+    descending.dz = -2.5;
+    cases.push_back({"descending", descending, SampleType::kInt16});
+    for (const Case& c : cases) {
+        SCOPED_TRACE(c.name);
+        const auto raw = rawValues(d, c.o, 17);
+        writeSeries(dir.path() / c.name, d, raw, c.o);
+        auto src = importDicom(dir.file(c.name));
+        ASSERT_TRUE(src.ok()) << src.message();
+        EXPECT_NEAR(src->spacing[0], c.o.spacingTag ? 0.5 : 1.0, 1e-9);
+        EXPECT_NEAR(src->spacing[1], c.o.spacingTag ? 0.75 : 1.0, 1e-9);
+        EXPECT_NEAR(src->spacing[2], std::fabs(c.o.dz), 1e-6);
+        if (c.o.dz > 0) {
+            importAndCheck(dir.file(c.name), InputFormat::kAuto, expected(d, raw, c.o, c.type));
+        } else {
+            // Sorted by position, the slices come out in the reverse of `raw`'s z order.
+            std::vector<int32_t> flipped(raw.size());
+            const uint64_t plane = d[0] * d[1];
+            for (uint64_t z = 0; z < d[2]; ++z)
+                std::copy_n(raw.begin() + long((d[2] - 1 - z) * plane), plane,
+                            flipped.begin() + long(z * plane));
+            importAndCheck(dir.file(c.name), InputFormat::kAuto,
+                           expected(d, flipped, c.o, c.type));
+        }
+    }
+}
+
+TEST(ImportDicom, DicomdirWrittenByDcmtk) {
+    TempDir dir;
+    const Dims3 d{12, 10, 7};
+    const DicomOptions o;
+    const auto raw = rawValues(d, o, 5);
+    writeSeries(dir.path() / "cd" / "SERIES1", d, raw, o);
+    DicomDirInterface ddi;
+    ddi.enableInventMode(OFTrue);
+    const std::string dicomdir = dir.file("cd/DICOMDIR");
+    ASSERT_TRUE(
+        ddi.createNewDicomDir(DicomDirInterface::AP_GeneralPurpose, dicomdir.c_str()).good());
+    for (uint64_t z = 0; z < d[2]; ++z) {
+        const std::string rel = "SERIES1/IM" + std::to_string(1000 - z);
+        const OFCondition c = ddi.addDicomFile(rel.c_str(), dir.file("cd").c_str());
+        ASSERT_TRUE(c.good()) << rel << ": " << c.text();
+    }
+    ASSERT_TRUE(ddi.writeDicomDir().good());
+    ASSERT_TRUE(fs::exists(dicomdir));
+    // The DICOMDIR itself, and the folder holding it.
+    importAndCheck(dicomdir, InputFormat::kAuto, expected(d, raw, o, SampleType::kInt16));
+    importAndCheck(dir.file("cd"), InputFormat::kAuto, expected(d, raw, o, SampleType::kInt16));
+    auto src = importDicom(dir.file("cd"));
+    ASSERT_TRUE(src.ok()) << src.message();
+    EXPECT_EQ(src->headerPath, dicomdir);
+    // A reference to a file that is gone.
+    fs::remove(dir.path() / "cd" / "SERIES1" / "IM997");
+    expectFailure(dicomdir, InputFormat::kDicom,
+                  {"DICOMDIR: references", "IM997", "does not exist"});
+}
+
+TEST(ImportDicom, BadSeriesFailClearly) {
+    TempDir dir;
+    const Dims3 d{8, 7, 6};
+    const DicomOptions o;
+    const auto raw = rawValues(d, o, 3);
+    // Two series in one directory; --array picks one by UID or SeriesNumber.
+    writeSeries(dir.path() / "two", d, raw, o);
+    DicomOptions other = o;
+    other.series = "1.2.826.0.1.3680043.9.9999.2";
+    writeSeries(dir.path() / "two", d, raw, other, "B");
+    expectFailure(dir.file("two"), InputFormat::kDicom,
+                  {"two: holds 2 series", "1.2.826.0.1.3680043.9.9999.1",
+                   "1.2.826.0.1.3680043.9.9999.2", "6 files", "--array"});
+    for (const std::string pick : {"1.2.826.0.1.3680043.9.9999.2", "2"}) {
+        auto src = importVolume(dir.file("two"), InputFormat::kAuto, std::nullopt, {pick});
+        ASSERT_TRUE(src.ok()) << src.message();
+        EXPECT_NE(src->codec.find("9999.2"), std::string::npos) << src->codec;
+    }
+    auto none = importVolume(dir.file("two"), InputFormat::kDicom, std::nullopt, {"7"});
+    ASSERT_FALSE(none.ok());
+    EXPECT_NE(none.message().find("no series with SeriesInstanceUID or SeriesNumber 7"),
+              std::string::npos)
+        << none.message();
+    // A missing slice.
+    writeSeries(dir.path() / "gap", d, raw, o);
+    fs::remove(dir.path() / "gap" / "IM997");
+    expectFailure(dir.file("gap"), InputFormat::kDicom,
+                  {"gap: uneven slice spacing", "IM998 and IM996 are 5 apart",
+                   "the other slices 2.5", "missing slice"});
+    // A slice of other dims.
+    writeSeries(dir.path() / "dims", d, raw, o);
+    writeSlice(dir.file("dims/IM998"), {8, 6, 6}, raw, 2, o);
+    expectFailure(dir.file("dims"), InputFormat::kDicom,
+                  {"dims/IM998: 8 x 6 pixels", "is 8 x 7", "every slice of a series must match"});
+    // Two slices at one position.
+    writeSeries(dir.path() / "dup", d, raw, o);
+    writeSlice(dir.file("dup/IM0"), d, raw, 3, o);
+    expectFailure(dir.file("dup"), InputFormat::kDicom, {"at the same position", "duplicated"});
+    // RGB.
+    DicomOptions rgb = o;
+    rgb.rgb = true;
+    rgb.bitsAllocated = rgb.bitsStored = 8;
+    writeSeries(dir.path() / "rgb", d, rawValues(d, rgb, 1), rgb);
+    expectFailure(dir.file("rgb"), InputFormat::kDicom,
+                  {"3 samples per pixel", "photometric 'RGB'", "grey-scale"});
+    // A truncated slice: refused by name while headers are read (not skipped, which would make
+    // it a missing slice or silently drop an end slice).
+    writeSeries(dir.path() / "cut", d, raw, o);
+    const std::string cut = dir.file("cut/IM995");
+    fs::resize_file(cut, fs::file_size(cut) - 20);
+    expectFailure(dir.file("cut"), InputFormat::kAuto,
+                  {"cut/IM995: corrupt or truncated DICOM file (DCMTK: "});
+    // A file that is not DICOM among the slices.
+    writeSeries(dir.path() / "stray", d, raw, o);
+    writeFile(dir.file("stray/notes.txt"), "scanned on Tuesday\n");
+    expectFailure(dir.file("stray"), InputFormat::kAuto,
+                  {"stray/notes.txt: not a DICOM file", "no DICM marker"});
+    // Hidden files are ignored.
+    fs::remove(dir.path() / "stray" / "notes.txt");
+    writeFile(dir.file("stray/.DS_Store"), "junk");
+    EXPECT_TRUE(importDicom(dir.file("stray")).ok());
+    // A transfer syntax without a decoder: an RLE series relabelled JPEG 2000 in its meta header.
+    registerEncoders();
+    DicomOptions rle = o;
+    rle.xfer = EXS_RLELossless;
+    writeSeries(dir.path() / "j2k", d, raw, rle);
+    {
+        DcmFileFormat ff;
+        const std::string f = dir.file("j2k/IM998");
+        ASSERT_TRUE(ff.loadFile(f.c_str()).good());
+        ff.getMetaInfo()->putAndInsertString(DCM_TransferSyntaxUID,
+                                             UID_JPEG2000LosslessOnlyTransferSyntax);
+        ASSERT_TRUE(ff.saveFile(f.c_str(), EXS_RLELossless, EET_ExplicitLength, EGL_recalcGL,
+                                EPD_noChange, 0, 0, EWM_dontUpdateMeta)
+                        .good());
+    }
+    expectFailure(dir.file("j2k"), InputFormat::kAuto,
+                  {"j2k/IM998: transfer syntax JPEG 2000", "cannot decode"});
+    // No DICOM at all; one file rather than a directory.
+    fs::create_directories(dir.path() / "none");
+    writeFile(dir.file("none/readme.txt"), "no DICOM here");
+    expectFailure(dir.file("none"), InputFormat::kAuto,
+                  {"none: is a directory without .tif/.tiff or DICOM files"});
+    expectFailure(dir.file("none"), InputFormat::kDicom, {"none/readme.txt: not a DICOM file"});
+    expectFailure(dir.file("gap/IM998"), InputFormat::kAuto,
+                  {"gap/IM998: a DICOM series is read from a directory"});
+}
+
+}  // namespace
+}  // namespace vmdsm::volume
