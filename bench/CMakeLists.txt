@@ -12,6 +12,9 @@ foreach(src ${VMDSM_BENCH_SOURCES})
   endforeach()
   set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)
 endforeach()
+# The inputs of bench/import_bench.sh are written by the formats' own libraries.
+target_link_libraries(gen_import_inputs PRIVATE TIFF::TIFF hdf5::hdf5 DCMTK::dcmdata DCMTK::ofstd
+  DCMTK::oflog)
 
 # Renderer benchmarks (docs/accuracy.md, docs/performance.md): every
 # bench/render/<name>.cpp is one program, linked to the renderer and the volume library only.
