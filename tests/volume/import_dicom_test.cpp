@@ -348,12 +348,30 @@ TEST(ImportDicom, BadSeriesFailClearly) {
     }
     expectFailure(dir.file("j2k"), InputFormat::kAuto,
                   {"j2k/IM998: transfer syntax JPEG 2000", "cannot decode"});
+    // Pixel data that only fails when decoded (an RLE header claiming 7 segments where 16-bit
+    // grey needs 2): the import succeeds, the bricking fails on that slice, nothing is left.
+    writeSeries(dir.path() / "badrle", d, raw, rle);
+    {
+        const std::string f = dir.file("badrle/IM997");
+        std::string bytes = readFile(f);
+        const std::string rleHeader("\x02\x00\x00\x00\x40\x00\x00\x00", 8);
+        const size_t at = bytes.find(rleHeader);
+        ASSERT_NE(at, std::string::npos);
+        bytes[at] = '\x07';
+        writeFile(f, bytes);
+    }
+    ASSERT_TRUE(importDicom(dir.file("badrle")).ok());
+    expectFailure(dir.file("badrle"), InputFormat::kAuto,
+                  {"badrle/IM997: cannot decode the pixel data (transfer syntax RLE Lossless)"});
     // No DICOM at all; one file rather than a directory.
     fs::create_directories(dir.path() / "none");
     writeFile(dir.file("none/readme.txt"), "no DICOM here");
     expectFailure(dir.file("none"), InputFormat::kAuto,
                   {"none: is a directory without .tif/.tiff or DICOM files"});
     expectFailure(dir.file("none"), InputFormat::kDicom, {"none/readme.txt: not a DICOM file"});
+    fs::create_directories(dir.path() / "nested" / "series");
+    expectFailure(dir.file("nested"), InputFormat::kDicom,
+                  {"nested: no files in the directory (subdirectories are not searched"});
     expectFailure(dir.file("gap/IM998"), InputFormat::kAuto,
                   {"gap/IM998: a DICOM series is read from a directory"});
 }

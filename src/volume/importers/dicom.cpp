@@ -342,7 +342,9 @@ Result<std::vector<std::string>> seriesFiles(const std::string& path, std::strin
         files.push_back(it->path().string());
     }
     if (ec) return fail(path, ": cannot list the directory: ", ec.message());
-    if (files.empty()) return fail(path, ": an empty directory (no DICOM files)");
+    if (files.empty())
+        return fail(path, ": no files in the directory (subdirectories are not searched: pass "
+                          "the series' own directory, or a DICOMDIR)");
     std::sort(files.begin(), files.end());
     return files;
 }
