@@ -37,13 +37,16 @@ struct DicomOptions {
     bool rgb = false;
     // false: no RescaleSlope/RescaleIntercept, no PixelSpacing element.
     bool rescaleTags = true, spacingTag = true;
+    int64_t span = 0;           // > 0: stored values in [0, span), not the whole BitsStored range
+    bool declareRange = false;  // write each slice's Smallest/LargestImagePixelValue (unsigned)
+    int64_t declareOffset = 0;  // added to the declared largest value (< 0: a wrong tag)
 };
 
 // Raw stored values (within the bits), x fastest, z slowest.
 std::vector<int32_t> rawValues(Dims3 d, const DicomOptions& o, uint32_t seed) {
     std::mt19937 rng(seed);
     std::vector<int32_t> v(d[0] * d[1] * d[2]);
-    const int64_t span = int64_t(1) << o.bitsStored;
+    const int64_t span = o.span > 0 ? o.span : int64_t(1) << o.bitsStored;
     for (auto& x : v) {
         const int64_t r = int64_t(rng() % uint64_t(span));
         x = int32_t(o.signedPixels ? r - span / 2 : r);
@@ -98,6 +101,12 @@ void writeSlice(const std::string& path, Dims3 d, const std::vector<int32_t>& ra
         ds->putAndInsertString(DCM_RescaleIntercept, buf);
     }
     const uint64_t plane = d[0] * d[1], n = plane * spp;
+    if (o.declareRange) {
+        const auto first = raw.begin() + long(z * plane);
+        const auto [mn, mx] = std::minmax_element(first, first + long(plane));
+        ds->putAndInsertUint16(DCM_SmallestImagePixelValue, Uint16(*mn));
+        ds->putAndInsertUint16(DCM_LargestImagePixelValue, Uint16(*mx + o.declareOffset));
+    }
     if (o.bitsAllocated == 16) {
         std::vector<Uint16> px(n);
         for (uint64_t i = 0; i < n; ++i) px[i] = Uint16(raw[z * plane + i / spp] & 0xffff);
@@ -174,6 +183,10 @@ TEST(ImportDicom, SeriesOfEveryKindAndTransferSyntax) {
     DicomOptions u16;  // 16 bits stored with an intercept: int32, stored as float32 (exact)
     u16.bitsStored = 16;
     cases.push_back({"u16", u16, SampleType::kInt32});
+    DicomOptions u16declared = u16;  // the same with Smallest/LargestImagePixelValue: int16
+    u16declared.span = 20000;
+    u16declared.declareRange = true;
+    cases.push_back({"u16declared", u16declared, SampleType::kInt16});
     DicomOptions u8;
     u8.bitsAllocated = 8;
     u8.bitsStored = 8;
@@ -363,6 +376,23 @@ TEST(ImportDicom, BadSeriesFailClearly) {
     ASSERT_TRUE(importDicom(dir.file("badrle")).ok());
     expectFailure(dir.file("badrle"), InputFormat::kAuto,
                   {"badrle/IM997: cannot decode the pixel data (transfer syntax RLE Lossless)"});
+    // A LargestImagePixelValue below a slice's largest pixel, where the tags chose int16.
+    DicomOptions lying = o;
+    lying.bitsStored = 16;
+    lying.span = 20000;
+    lying.declareRange = true;
+    const auto lyingRaw = rawValues(d, lying, 9);
+    writeSeries(dir.path() / "lying", d, lyingRaw, lying);
+    lying.declareOffset = -1;
+    writeSlice(dir.file("lying/IM998"), d, lyingRaw, 2, lying);
+    {
+        auto src = importDicom(dir.file("lying"));
+        ASSERT_TRUE(src.ok()) << src.message();
+        EXPECT_EQ(src->sampleType, SampleType::kInt16);
+    }
+    expectFailure(dir.file("lying"), InputFormat::kAuto,
+                  {"lying/IM998: pixel (",
+                   "outside the slice's SmallestImagePixelValue..LargestImagePixelValue"});
     // No DICOM at all; one file rather than a directory.
     fs::create_directories(dir.path() / "none");
     writeFile(dir.file("none/readme.txt"), "no DICOM here");

@@ -82,6 +82,8 @@ struct SliceHeader {
     std::array<double, 2> pixelSpacing{1, 1};  // row spacing (y), column spacing (x)
     bool hasPosition = false, hasOrientation = false, hasSpacing = false;
     double slope = 1, intercept = 0;
+    // SmallestImagePixelValue / LargestImagePixelValue: stored values, if the slice has them.
+    std::optional<int64_t> smallest, largest;
     double along = 0;  // position on the slice normal
 };
 
@@ -160,6 +162,16 @@ Result<std::optional<SliceHeader>> readHeader(const std::string& path) {
     const auto sy = f64(ds, DCM_PixelSpacing, 0), sx = f64(ds, DCM_PixelSpacing, 1);
     h.hasSpacing = sy && sx;
     if (h.hasSpacing) h.pixelSpacing = {*sy, *sx};
+    // US or SS by PixelRepresentation; an implicit-VR file may come back as US.
+    auto pixelValue = [&](const DcmTagKey& tag) -> std::optional<int64_t> {
+        long v = 0;
+        if (ds->findAndGetLongInt(tag, v).bad()) return std::nullopt;
+        const long half = h.bitsAllocated == 8 ? 128 : 32768;
+        if (h.signedPixels && v >= half && v < 2 * half) v -= 2 * half;
+        return int64_t(v);
+    };
+    h.smallest = pixelValue(DCM_SmallestImagePixelValue);
+    h.largest = pixelValue(DCM_LargestImagePixelValue);
     h.slope = f64(ds, DCM_RescaleSlope).value_or(1.0);
     h.intercept = f64(ds, DCM_RescaleIntercept).value_or(0.0);
     return std::optional<SliceHeader>(std::move(h));
@@ -210,6 +222,8 @@ struct Series {
     std::vector<SliceHeader> slices;  // in z order
     SampleType type = SampleType::kInt16;
     bool integral = true;
+    // The type was chosen from every slice's Smallest/LargestImagePixelValue: hold them to it.
+    bool declaredRange = false;
 };
 
 void putSample(uint8_t* out, SampleType t, int64_t v) {
@@ -301,6 +315,11 @@ private:
             const int64_t stored = h.signedPixels && (raw & sign)
                                        ? int64_t(raw) - int64_t(mask) - 1
                                        : int64_t(raw);
+            if (s_->declaredRange && (stored < *h.smallest || stored > *h.largest))
+                return fail(h.file, ": pixel (", i % h.cols, ", ", i / h.cols, ") is ", stored,
+                            ", outside the slice's SmallestImagePixelValue..",
+                            "LargestImagePixelValue ", *h.smallest, "..", *h.largest,
+                            " (the stored type was chosen from them)");
             uint8_t* out = plane_.data() + i * ss;
             if (s_->integral) {
                 putSample(out, s_->type, stored * slope + intercept);
@@ -497,36 +516,54 @@ Result<ImportSource> importDicom(const std::string& path, const std::string& ser
     if (!dz) return dz.error();
     const SliceHeader& f0 = sl[0];
 
-    // The value type after rescaling, from the range BitsStored allows.
-    bool integral = true, identity = true;
-    double lo = std::numeric_limits<double>::max(), hi = -lo;
-    const double rmax = f0.signedPixels ? std::ldexp(1.0, f0.bitsStored - 1) - 1
-                                        : std::ldexp(1.0, f0.bitsStored) - 1;
-    const double rmin = f0.signedPixels ? -std::ldexp(1.0, f0.bitsStored - 1) : 0;
-    for (const SliceHeader& h : sl) {
-        if (h.slope != std::floor(h.slope) || h.intercept != std::floor(h.intercept) ||
-            std::fabs(h.slope) > 1e6 || std::fabs(h.intercept) > 1e9)
-            integral = false;
+    // The value type after rescaling, from the range BitsStored allows. Where that needs 32 bits
+    // (16 bits stored with an intercept), every slice's Smallest/LargestImagePixelValue, if all
+    // have them, may narrow it to 16; the decoder then holds each pixel to them. Not used
+    // otherwise, so a wrong optional tag can only fail an import that it made smaller.
+    const double bitsMax = f0.signedPixels ? std::ldexp(1.0, f0.bitsStored - 1) - 1
+                                           : std::ldexp(1.0, f0.bitsStored) - 1;
+    const double bitsMin = f0.signedPixels ? -std::ldexp(1.0, f0.bitsStored - 1) : 0;
+    bool identity = true;
+    for (const SliceHeader& h : sl)
         if (h.slope != 1 || h.intercept != 0) identity = false;
-        lo = std::min({lo, rmin * h.slope + h.intercept, rmax * h.slope + h.intercept});
-        hi = std::max({hi, rmin * h.slope + h.intercept, rmax * h.slope + h.intercept});
+    auto choose = [&](bool declared, double* lo, double* hi) {
+        bool integral = true;
+        *lo = std::numeric_limits<double>::max();
+        *hi = -*lo;
+        for (const SliceHeader& h : sl) {
+            const double rmin = declared ? double(*h.smallest) : bitsMin;
+            const double rmax = declared ? double(*h.largest) : bitsMax;
+            if (h.slope != std::floor(h.slope) || h.intercept != std::floor(h.intercept) ||
+                std::fabs(h.slope) > 1e6 || std::fabs(h.intercept) > 1e9)
+                integral = false;
+            *lo = std::min({*lo, rmin * h.slope + h.intercept, rmax * h.slope + h.intercept});
+            *hi = std::max({*hi, rmin * h.slope + h.intercept, rmax * h.slope + h.intercept});
+        }
+        if (!integral) return SampleType::kFloat32;
+        if (*lo >= 0 && *hi <= 255) return SampleType::kUint8;
+        if (*lo >= 0 && *hi <= 65535) return SampleType::kUint16;
+        if (*lo >= -32768 && *hi <= 32767) return SampleType::kInt16;
+        if (*lo >= -2147483648.0 && *hi <= 2147483647.0) return SampleType::kInt32;
+        return SampleType::kFloat32;
+    };
+    double lo = 0, hi = 0;
+    series->type = choose(false, &lo, &hi);
+    const bool allDeclared = std::all_of(sl.begin(), sl.end(), [&](const SliceHeader& h) {
+        return h.smallest && h.largest && *h.smallest <= *h.largest &&
+               double(*h.smallest) >= bitsMin && double(*h.largest) <= bitsMax;
+    });
+    if (series->type == SampleType::kInt32 && allDeclared) {
+        double dlo = 0, dhi = 0;
+        const SampleType t = choose(true, &dlo, &dhi);
+        if (sampleSize(t) <= 2) {
+            series->type = t;
+            series->declaredRange = true;
+            lo = dlo;
+            hi = dhi;
+        }
     }
-    series->integral = integral;
+    series->integral = series->type != SampleType::kFloat32;
     ImportSource s;
-    if (!integral) {
-        series->type = SampleType::kFloat32;
-    } else if (lo >= 0 && hi <= 255) {
-        series->type = SampleType::kUint8;
-    } else if (lo >= 0 && hi <= 65535) {
-        series->type = SampleType::kUint16;
-    } else if (lo >= -32768 && hi <= 32767) {
-        series->type = SampleType::kInt16;
-    } else if (lo >= -2147483648.0 && hi <= 2147483647.0) {
-        series->type = SampleType::kInt32;
-    } else {
-        series->type = SampleType::kFloat32;
-        series->integral = false;
-    }
     char range[128];
     std::snprintf(range, sizeof range, "[%.10g, %.10g]", lo, hi);
     const std::string typeName(sampleTypeName(series->type));
@@ -535,7 +572,9 @@ Result<ImportSource> importDicom(const std::string& path, const std::string& ser
                        ")"
         : series->integral
             ? "RescaleSlope/RescaleIntercept applied; integral, values in " + std::string(range) +
-                  " (the range BitsStored allows), so " + typeName
+                  (series->declaredRange ? " (from Smallest/LargestImagePixelValue)"
+                                         : " (the range BitsStored allows)") +
+                  ", so " + typeName
             : "RescaleSlope/RescaleIntercept applied; not integral, so float32");
     s.format = "dicom";
     s.headerPath = via.empty() ? path : via;
