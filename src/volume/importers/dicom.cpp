@@ -302,6 +302,16 @@ private:
         const uint32_t mask = h.bitsStored >= 32 ? 0xffffffffu : (1u << h.bitsStored) - 1;
         const uint32_t sign = 1u << (h.bitsStored - 1);
         const auto slope = int64_t(h.slope), intercept = int64_t(h.intercept);
+        // The common case, all bits stored and no rescale into a type of the same width and
+        // signedness: the pixels are the plane as they are.
+        const bool sameType = (s_->type == SampleType::kUint8 && bps == 1 && !h.signedPixels) ||
+                              (s_->type == SampleType::kUint16 && bps == 2 && !h.signedPixels) ||
+                              (s_->type == SampleType::kInt16 && bps == 2 && h.signedPixels);
+        if (sameType && h.bitsStored == 8 * bps && s_->integral && slope == 1 && intercept == 0 &&
+            !s_->declaredRange) {
+            std::memcpy(plane_.data(), bytes, count * bps);
+            return {};
+        }
         for (uint64_t i = 0; i < count; ++i) {
             uint32_t raw;
             if (bps == 2) {
