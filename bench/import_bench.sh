@@ -14,9 +14,9 @@
 # Markdown table of medians (MB/s of input bytes) and brick/copy ratios; everything it created
 # is removed on exit, also on Ctrl-C.
 #
-# Usage: bench/import_bench.sh [--size-mib N] [--runs N] [--dir DIR] [--formats "nrrd tiff ..."]
-#                              [--vmdsm PATH] [--gen PATH] [--memory SIZE] [--threads N]
-#                              [--no-drop-caches]
+# Usage: bench/import_bench.sh [--size-mib N (or --size N)] [--runs N] [--dir DIR]
+#                              [--formats "nrrd tiff vti hdf5 dicom"] [--vmdsm PATH] [--gen PATH]
+#                              [--memory SIZE] [--threads N] [--no-drop-caches]
 # A quick sanity run (not for figures): bench/import_bench.sh --size-mib 16 --runs 1
 set -euo pipefail
 
