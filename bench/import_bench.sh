@@ -40,7 +40,7 @@ while [ $# -gt 0 ]; do
         --memory) memory=$2; shift 2 ;;
         --threads) threads=$2; shift 2 ;;
         --no-drop-caches) drop=no; shift ;;
-        -h|--help) sed -n '2,22p' "$0"; exit 0 ;;
+        -h|--help) sed -n '2,20p' "$0"; exit 0 ;;
         *) echo "import_bench: unknown option $1" >&2; exit 2 ;;
     esac
 done
