@@ -40,6 +40,7 @@ struct DicomOptions {
     int64_t span = 0;           // > 0: stored values in [0, span), not the whole BitsStored range
     bool declareRange = false;  // write each slice's Smallest/LargestImagePixelValue (unsigned)
     int64_t declareOffset = 0;  // added to the declared largest value (< 0: a wrong tag)
+    bool noMeta = false;        // a bare dataset: no preamble, DICM marker or meta header
 };
 
 // Raw stored values (within the bits), x fastest, z slowest.
@@ -126,7 +127,8 @@ void writeSlice(const std::string& path, Dims3 d, const std::vector<int32_t>& ra
         ASSERT_TRUE(c.good()) << c.text();
         ASSERT_TRUE(ds->canWriteXfer(o.xfer));
     }
-    const OFCondition c = ff.saveFile(path.c_str(), o.xfer);
+    const OFCondition c =
+        o.noMeta ? ds->saveFile(path.c_str(), o.xfer) : ff.saveFile(path.c_str(), o.xfer);
     ASSERT_TRUE(c.good()) << path << ": " << c.text();
 }
 
@@ -340,6 +342,16 @@ TEST(ImportDicom, BadSeriesFailClearly) {
     writeFile(dir.file("stray/notes.txt"), "scanned on Tuesday\n");
     expectFailure(dir.file("stray"), InputFormat::kAuto,
                   {"stray/notes.txt: not a DICOM file", "no DICM marker"});
+    // Files without the DICM marker (bare datasets, as older systems write): not detected from
+    // the directory, read with --format dicom.
+    DicomOptions bare = o;
+    bare.noMeta = true;
+    bare.xfer = EXS_LittleEndianImplicit;
+    writeSeries(dir.path() / "nometa", d, raw, bare);
+    ASSERT_FALSE(readFile(dir.file("nometa/IM1000")).substr(128, 4) == "DICM");
+    expectFailure(dir.file("nometa"), InputFormat::kAuto, {"nometa: is a directory without"});
+    importAndCheck(dir.file("nometa"), InputFormat::kDicom,
+                   expected(d, raw, bare, SampleType::kInt16));
     // Hidden files are ignored.
     fs::remove(dir.path() / "stray" / "notes.txt");
     writeFile(dir.file("stray/.DS_Store"), "junk");
