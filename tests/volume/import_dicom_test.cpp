@@ -1,12 +1,15 @@
 // DICOM importer: series written by DCMTK itself from a known volume (12-bit CT with an
-// intercept, signed 16-bit, 8-bit in implicit VR, an integral slope, a non-integral slope, and
-// the transfer syntaxes big-endian explicit, deflate, RLE, JPEG lossless and JPEG-LS lossless),
-// with file names in another order than the slice positions, a coronal stack, and a DICOMDIR
-// written by DCMTK's DicomDirInterface; checked voxel for voxel through the bricker. Bad input:
-// two series in one directory (and --array choosing one), a missing slice (uneven spacing), a
-// slice of other dims, a duplicated position, RGB slices, a truncated slice, a non-DICOM file
-// in the directory, a directory without DICOM; each refused naming the file(s) and the reason,
-// nothing left behind.
+// intercept, signed 16-bit, 16-bit with and without Smallest/LargestImagePixelValue, 8-bit in
+// implicit VR, an integral and a non-integral slope, no rescale or spacing tags, and the transfer
+// syntaxes big-endian explicit, deflate, RLE, JPEG lossless and JPEG-LS lossless), with file
+// names in another order than the slice positions, a coronal and a descending stack, and a
+// DICOMDIR written by DCMTK's DicomDirInterface; checked voxel for voxel through the bricker;
+// and the real headsq CT written as a JPEG-lossless series, checked against its README's
+// checksum. Bad input: two series in one directory (and --array choosing one), a missing slice
+// (uneven spacing), a slice of other dims, a duplicated position, RGB slices, a truncated slice,
+// a non-DICOM file in the directory, an undecodable transfer syntax, pixel data that fails to
+// decode, a pixel beyond its LargestImagePixelValue, bare datasets without the DICM marker, a
+// directory without DICOM; each refused naming the file(s) and the reason, nothing left behind.
 #include <gtest/gtest.h>
 
 #include <dcmtk/config/osconfig.h>
@@ -253,6 +256,49 @@ TEST(ImportDicom, SeriesOfEveryKindAndTransferSyntax) {
                            expected(d, flipped, c.o, c.type));
         }
     }
+}
+
+// The real headsq CT (../shared/datasets) as a DICOM series: slices in shuffled file-name order,
+// JPEG lossless, PixelSpacing 3.2 and 1.5 mm between positions; the bricked voxels must hash to
+// the README's checksum (all values are in 0..3926, so uint16 and int16 bytes agree).
+TEST(ImportDicom, RealHeadCtAsASeries) {
+    const std::string path = datasetPath("headsq_ct_int16/headsq_64x64x93_int16_le.raw.gz");
+    VMDSM_REQUIRE_DATASET(path);
+    registerEncoders();
+    gzFile gz = gzopen(path.c_str(), "rb");
+    ASSERT_NE(gz, nullptr);
+    std::string bytes(64 * 64 * 93 * 2, '\0');
+    ASSERT_EQ(gzread(gz, bytes.data(), unsigned(bytes.size())), int(bytes.size()));
+    gzclose(gz);
+    const Dims3 d{64, 64, 93};
+    std::vector<int32_t> raw(d[0] * d[1] * d[2]);
+    for (size_t i = 0; i < raw.size(); ++i) {
+        int16_t v;
+        std::memcpy(&v, bytes.data() + 2 * i, 2);
+        raw[i] = v;
+    }
+    DicomOptions o;
+    o.intercept = 0;
+    o.dz = 1.5;
+    o.xfer = EXS_JPEGProcess14SV1;
+    TempDir dir;
+    fs::create_directories(dir.path() / "headsq");
+    std::vector<uint64_t> order(d[2]);
+    for (uint64_t z = 0; z < d[2]; ++z) order[z] = z;
+    std::shuffle(order.begin(), order.end(), std::mt19937(7));
+    for (uint64_t z = 0; z < d[2]; ++z)
+        writeSlice(dir.file("headsq/S" + std::to_string(order[z])), d, raw, z, o);
+    auto src = importDicom(dir.file("headsq"));
+    ASSERT_TRUE(src.ok()) << src.message();
+    EXPECT_EQ(src->dims, d);
+    EXPECT_NEAR(src->spacing[2], 1.5, 1e-6);
+    const std::string out = dir.file("headsq.vmdsm");
+    auto r = brickVolume(*src, out, quietOptions());
+    ASSERT_TRUE(r.ok()) << r.message();
+    auto vol = BrickedVolume::open(out);
+    ASSERT_TRUE(vol.ok()) << vol.message();
+    EXPECT_EQ(statsOf(*vol).sha256,
+              "35b0a0101e612dc83ff56295b09e1ac95c8462198def11a8db1297f8aed3e5f6");
 }
 
 TEST(ImportDicom, DicomdirWrittenByDcmtk) {
