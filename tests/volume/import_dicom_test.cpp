@@ -1,7 +1,8 @@
 // DICOM importer: series written by DCMTK itself from a known volume (12-bit CT with an
 // intercept, signed 16-bit, 16-bit with and without Smallest/LargestImagePixelValue, 8-bit in
 // implicit VR, an integral and a non-integral slope, no rescale or spacing tags, and the transfer
-// syntaxes big-endian explicit, deflate, RLE, JPEG lossless and JPEG-LS lossless), with file
+// syntaxes big-endian explicit, deflate, RLE, JPEG lossless and JPEG-LS lossless; JPEG baseline
+// and near-lossless JPEG-LS within their loss), with file
 // names in another order than the slice positions, a coronal and a descending stack, and a
 // DICOMDIR written by DCMTK's DicomDirInterface; checked voxel for voxel through the bricker;
 // and the real headsq CT written as a JPEG-lossless series, checked against its README's
@@ -18,6 +19,7 @@
 #include <dcmtk/dcmdata/dctk.h>
 #include <dcmtk/dcmjpeg/djencode.h>
 #include <dcmtk/dcmjpeg/djrplol.h>
+#include <dcmtk/dcmjpeg/djrploss.h>
 #include <dcmtk/dcmjpls/djencode.h>
 #include <dcmtk/dcmjpls/djrparam.h>
 
@@ -44,6 +46,7 @@ struct DicomOptions {
     bool declareRange = false;  // write each slice's Smallest/LargestImagePixelValue (unsigned)
     int64_t declareOffset = 0;  // added to the declared largest value (< 0: a wrong tag)
     bool noMeta = false;        // a bare dataset: no preamble, DICM marker or meta header
+    uint16_t nearLossless = 0;  // JPEG-LS: the NEAR parameter (0: lossless)
 };
 
 // Raw stored values (within the bits), x fastest, z slowest.
@@ -122,10 +125,12 @@ void writeSlice(const std::string& path, Dims3 d, const std::vector<int32_t>& ra
     }
     if (DcmXfer(o.xfer).isEncapsulated()) {
         DJ_RPLossless jpeg;
-        DJLSRepresentationParameter jpegLs(0, OFTrue);
+        DJ_RPLossy baseline(95);
+        DJLSRepresentationParameter jpegLs(o.nearLossless, o.nearLossless == 0);
         const DcmRepresentationParameter* rp = nullptr;
         if (o.xfer == EXS_JPEGProcess14SV1) rp = &jpeg;
-        if (o.xfer == EXS_JPEGLSLossless) rp = &jpegLs;
+        if (o.xfer == EXS_JPEGProcess1) rp = &baseline;
+        if (o.xfer == EXS_JPEGLSLossless || o.xfer == EXS_JPEGLSLossy) rp = &jpegLs;
         const OFCondition c = ds->chooseRepresentation(o.xfer, rp);
         ASSERT_TRUE(c.good()) << c.text();
         ASSERT_TRUE(ds->canWriteXfer(o.xfer));
@@ -299,6 +304,55 @@ TEST(ImportDicom, RealHeadCtAsASeries) {
     ASSERT_TRUE(vol.ok()) << vol.message();
     EXPECT_EQ(statsOf(*vol).sha256,
               "35b0a0101e612dc83ff56295b09e1ac95c8462198def11a8db1297f8aed3e5f6");
+}
+
+// Lossy syntaxes decode to the lossy values: JPEG baseline (8-bit) and near-lossless JPEG-LS
+// (NEAR = 2: every value within 2 of the original), both on a smooth volume. DCMTK's lossy
+// JPEG encoder rescales the pixels and writes a RescaleIntercept (the minimum), so this also
+// checks that the intercept is applied.
+TEST(ImportDicom, LossySyntaxesDecodeNearTheOriginal) {
+    registerEncoders();
+    TempDir dir;
+    const Dims3 d{32, 24, 5};
+    std::vector<int32_t> raw(d[0] * d[1] * d[2]);
+    for (uint64_t z = 0; z < d[2]; ++z)
+        for (uint64_t y = 0; y < d[1]; ++y)
+            for (uint64_t x = 0; x < d[0]; ++x)
+                raw[x + d[0] * (y + d[1] * z)] = int32_t(40 + 4 * x + 3 * y + 5 * z);
+    struct Case {
+        const char* name;
+        E_TransferSyntax xfer;
+        double tolerance;
+    };
+    for (const Case& c :
+         {Case{"baseline", EXS_JPEGProcess1, 8.0}, Case{"nearls", EXS_JPEGLSLossy, 2.0}}) {
+        SCOPED_TRACE(c.name);
+        DicomOptions o;
+        o.bitsAllocated = o.bitsStored = 8;
+        o.intercept = 0;
+        o.xfer = c.xfer;
+        o.nearLossless = 2;
+        writeSeries(dir.path() / c.name, d, raw, o);
+        auto src = importDicom(dir.file(c.name));
+        ASSERT_TRUE(src.ok()) << src.message();
+        const std::string out = dir.file(std::string(c.name) + ".vmdsm");
+        auto r = brickVolume(*src, out, quietOptions());
+        ASSERT_TRUE(r.ok()) << r.message();
+        auto vol = BrickedVolume::open(out);
+        ASSERT_TRUE(vol.ok()) << vol.message();
+        double worst = 0;
+        uint64_t differ = 0;
+        for (uint64_t z = 0; z < d[2]; ++z)
+            for (uint64_t y = 0; y < d[1]; ++y)
+                for (uint64_t x = 0; x < d[0]; ++x) {
+                    const double e =
+                        std::fabs(vol->voxel(x, y, z) - raw[x + d[0] * (y + d[1] * z)]);
+                    worst = std::max(worst, e);
+                    differ += e != 0;
+                }
+        EXPECT_LE(worst, c.tolerance);
+        EXPECT_GT(differ, 0u) << "expected a lossy encoding";
+    }
 }
 
 TEST(ImportDicom, DicomdirWrittenByDcmtk) {
