@@ -26,15 +26,17 @@ struct MipBest {
 };
 
 // Updates `best` with the maximum on segment `st` (direction `dir`) of the cell with corners
-// `cc`; `origin` is the region's first voxel (for best.voxel).
+// `cc`; `origin` is the region's first voxel (for best.voxel). `bound` false: no corner-max
+// skip (the exhaustive reference; the result is the same, only slower).
 inline void mipCell(const CellStep& st, const volume::CellCorners& cc, const double dir[3],
-                    const volume::Dims3& origin, MipBest& best) {
-    float cmin = cc.v[0], cmax = cc.v[0];
-    for (int i = 1; i < 8; ++i) {
-        cmin = std::min(cmin, cc.v[i]);
-        cmax = std::max(cmax, cc.v[i]);
-    }
-    if (!(double(cmax) > best.value)) return;
+                    const volume::Dims3& origin, MipBest& best, bool bound = true) {
+    float cmax = cc.v[0];
+    for (int i = 1; i < 8; ++i) cmax = std::max(cmax, cc.v[i]);
+    // The cheap bound: the segment's maximum is at most the corner maximum (and is clamped to
+    // it below), so a cell that cannot beat the best so far is left without evaluating anything.
+    if (bound && !(double(cmax) > best.value)) return;
+    float cmin = cc.v[0];
+    for (int i = 1; i < 8; ++i) cmin = std::min(cmin, cc.v[i]);
     double c[8];
     for (int i = 0; i < 8; ++i) c[i] = cc.v[i];
     const double len = st.t1 - st.t0;

@@ -81,6 +81,9 @@ struct TraversalSetup {
     Method method;
     bool useMacrocells = true;
     size_t batchCapacity = 64;  // cells listed per loadCells call (≥ a bottom macrocell segment)
+    // MIP: skip macrocells and cells whose max cannot beat the running max (the default). false
+    // evaluates every cell the walk reaches: the exhaustive reference the tests compare with.
+    bool mipSkips = true;
 
     static TraversalSetup from(const FrameContext& frame);
     static TraversalSetup make(const VolumeView& volume, const std::vector<double>& isovalues,
@@ -160,12 +163,16 @@ private:
     // voxel read): a skipped macrocell or a uniform cell implies it, a cell spanning the isovalue
     // evaluates f at its entry point.
 
+    // MIP: `mipCap` is the max of the macrocell being walked (+inf: the whole region). Once the
+    // running max reaches it, nothing later inside can beat it (every cell's value is clamped to
+    // its corner range, within the macrocell's), so the walk of that macrocell ends there. For
+    // MIP the return value means only that; for isosurfaces it means the ray stopped.
     template <bool kMip, class F>
     bool walkLevel(int level, const int64_t lo[3], const int64_t hi[3], double t0,
-                   const double p0[3], double t1, F& on);
+                   const double p0[3], double t1, F& on, double mipCap = kInf);
     template <bool kMip, class F>
     bool walkCells(const int64_t lo[3], const int64_t hi[3], double t0, const double p0[3],
-                   double t1, F& on);
+                   double t1, F& on, double mipCap = kInf);
     // Inlined into the cell walk: it runs once per cell.
     template <bool kMip, class F>
     [[gnu::always_inline]] bool processCell(const CellStep& st, const volume::CellCorners& cc,
@@ -349,15 +356,18 @@ std::optional<MipSample> Traverser<A>::maximum(const Ray& ray, double tmin, doub
 template <volume::VoxelAccess A>
 template <bool kMip, class F>
 bool Traverser<A>::walkLevel(int level, const int64_t lo[3], const int64_t hi[3], double t0,
-                             const double p0[3], double t1, F& on) {
+                             const double p0[3], double t1, F& on, double mipCap) {
     const int64_t cs = int64_t(setup_.grid->cellsPer(level));
     GridDDA dda(ray_, cs, lo, hi, t0, p0, t1);
     while (const std::optional<DdaStep> s = dda.next()) {
+        if constexpr (kMip)
+            if (mip_.value >= mipCap && setup_.mipSkips) return true;  // its max is reached
         const int64_t* idx = s->cell;
         const volume::MinMax& mm =
             setup_.grid->at(level, uint64_t(idx[0]), uint64_t(idx[1]), uint64_t(idx[2]));
         ++counters_.macrocellsVisited;
-        const bool active = kMip ? double(mm.max) > mip_.value : isoActive(mm);
+        const bool active =
+            kMip ? !setup_.mipSkips || double(mm.max) > mip_.value : isoActive(mm);
         if (!active) {
             ++counters_.macrocellsSkipped;
             sampled_.breakChain();
@@ -371,7 +381,10 @@ bool Traverser<A>::walkLevel(int level, const int64_t lo[3], const int64_t hi[3]
                 clo[a] = idx[a] * cs;
                 chi[a] = std::min(idx[a] * cs + cs, ray_.nCells[a]) - 1;
             }
-            if (walkCells<kMip>(clo, chi, s->t0, s->p0, s->t1, on)) return true;
+            if constexpr (kMip)
+                walkCells<kMip>(clo, chi, s->t0, s->p0, s->t1, on, double(mm.max));
+            else if (walkCells<kMip>(clo, chi, s->t0, s->p0, s->t1, on))
+                return true;
             continue;
         }
         const int64_t g = int64_t(setup_.grid->params().group);
@@ -380,7 +393,10 @@ bool Traverser<A>::walkLevel(int level, const int64_t lo[3], const int64_t hi[3]
             clo[a] = idx[a] * g;
             chi[a] = std::min(idx[a] * g + g, int64_t(cd[a])) - 1;
         }
-        if (walkLevel<kMip>(level - 1, clo, chi, s->t0, s->p0, s->t1, on)) return true;
+        if constexpr (kMip)
+            walkLevel<kMip>(level - 1, clo, chi, s->t0, s->p0, s->t1, on, double(mm.max));
+        else if (walkLevel<kMip>(level - 1, clo, chi, s->t0, s->p0, s->t1, on))
+            return true;
     }
     return false;
 }
@@ -388,7 +404,7 @@ bool Traverser<A>::walkLevel(int level, const int64_t lo[3], const int64_t hi[3]
 template <volume::VoxelAccess A>
 template <bool kMip, class F>
 bool Traverser<A>::walkCells(const int64_t lo[3], const int64_t hi[3], double t0,
-                             const double p0[3], double t1, F& on) {
+                             const double p0[3], double t1, F& on, double mipCap) {
     constexpr bool kSegments =
         A::kBatched && requires { access_.beginSegment(), access_.endSegment(); };
     GridDDA dda(ray_, 1, lo, hi, t0, p0, t1);
@@ -401,7 +417,8 @@ bool Traverser<A>::walkCells(const int64_t lo[3], const int64_t hi[3], double t0
         while (const std::optional<DdaStep> s = dda.next()) {
             volume::CellCorners cc;
             load(s->cell, cc);
-            if (processCell<kMip>(CellStep::from(*s), cc, on)) {
+            if (processCell<kMip>(CellStep::from(*s), cc, on) ||
+                (kMip && mip_.value >= mipCap && setup_.mipSkips)) {
                 stopped = true;
                 break;
             }
@@ -418,7 +435,9 @@ bool Traverser<A>::walkCells(const int64_t lo[3], const int64_t hi[3], double t0
             ++counters_.loadCellsCalls;
             counters_.voxelReads += 8 * n;
             for (size_t j = 0; j < n; ++j)
-                if (processCell<kMip>(scratch_.steps[j], scratch_.corners[j], on)) return true;
+                if (processCell<kMip>(scratch_.steps[j], scratch_.corners[j], on) ||
+                    (kMip && mip_.value >= mipCap && setup_.mipSkips))
+                    return true;
             return false;
         };
         bool stopped = false;
@@ -442,7 +461,7 @@ template <bool kMip, class F>
 [[gnu::always_inline]] inline bool Traverser<A>::processCell(const CellStep& st, const volume::CellCorners& cc, F& on) {
     ++counters_.cellsVisited;
     if constexpr (kMip) {
-        mipCell(st, cc, ray_.d, setup_.origin, mip_);
+        mipCell(st, cc, ray_.d, setup_.origin, mip_, setup_.mipSkips);
         return false;
     } else {
         Sink<F> sink{*this, on};

@@ -369,6 +369,98 @@ TEST(Traversal, MacrocellsAndFlatWalkAndBatchingGiveBitwiseTheSameCrossings) {
     }
 }
 
+// MIP's skips (a macrocell or cell whose max is ≤ the running max, and the end of a macrocell's
+// walk once its max is reached) must never drop the true maximum: the value, where it is first
+// reached and the voxel are bitwise those of the exhaustive walk that evaluates every cell.
+// Volumes with many exact ties (small integers, plateaus, whole blocks at the maximum) and rays
+// along the lattice (through voxels, where a cell's corner maximum is reached exactly) are the
+// cases where an off-by-one in a skip (> for ≥) would pick a later occurrence or a lower value.
+TEST(Traversal, MipSkipsNeverDropTheTrueMaximum) {
+    const Dims3 dims{21, 17, 26};
+    std::mt19937_64 rng(31);
+    std::vector<float> v(dims[0] * dims[1] * dims[2]);
+    for (int kind = 0; kind < 3; ++kind) {
+        for (size_t i = 0; i < v.size(); ++i) {
+            const uint64_t x = i / (dims[1] * dims[2]), y = i / dims[2] % dims[1], z = i % dims[2];
+            const uint64_t r = rng();
+            if (kind == 0) v[i] = float(r % 5);                       // ties everywhere
+            if (kind == 1) v[i] = r % 50 == 0 ? float(r % 7) * 10 : 1;  // sparse spikes
+            if (kind == 2)  // plateaus: blocks at the maximum and steps below it
+                v[i] = (x / 5 + y / 4 + z / 6) % 3 == 0 ? 9.0f : float((x + y) % 4);
+        }
+        auto f = [&](uint64_t x, uint64_t y, uint64_t z) {
+            return v[(x * dims[1] + y) * dims[2] + z];
+        };
+        for (MacrocellParams mp : {MacrocellParams{8, 4}, MacrocellParams{2, 2},
+                                   MacrocellParams{3, 3}, MacrocellParams{1, 2}}) {
+            auto vol = MemVolume::make(dims, f, mp);
+            auto tracer = [&](bool macro, bool skips) {
+                auto t = std::make_unique<Tracer<PointerAccess<float>>>(
+                    vol->view(), std::vector<double>{}, vol->access(), Method::exact(), macro);
+                t->setup.mipSkips = skips;
+                return t;
+            };
+            auto ref = tracer(false, false), flat = tracer(false, true), hier = tracer(true, true);
+            auto hierAll = tracer(true, false);
+            Tracer<testing::BatchedAccess<PointerAccess<float>>> batched(
+                vol->view(), {}, testing::BatchedAccess(vol->access()), Method::exact(), true);
+            std::mt19937_64 rr(32);
+            std::uniform_real_distribution<double> u(-1, 1);
+            for (int k = 0; k < 600; ++k) {
+                Ray r;
+                if (k % 3 == 0) {  // along an axis, through the voxel lattice
+                    const int a = k / 3 % 3;
+                    Vec3 o(double(rr() % dims[0]), double(rr() % dims[1]), double(rr() % dims[2]));
+                    Vec3 d(0.0);
+                    d[a] = k % 2 ? 1.0 : -1.0;
+                    o[a] = k % 2 ? -3.0 : double(dims[a]) + 2;
+                    r = Ray{o, d};
+                } else if (k % 3 == 1) {  // a lattice diagonal through voxels
+                    const Vec3 o(double(rr() % dims[0]), double(rr() % dims[1]), -1.0);
+                    r = Ray{o - Vec3(1.0, 1.0, 0.0) * 1.0, normalize(Vec3(1.0, 1.0, 1.0))};
+                } else {
+                    const Vec3 target(10 + 10 * u(rr), 8 + 8 * u(rr), 12 + 12 * u(rr));
+                    const Vec3 eye = target + normalize(Vec3(u(rr), u(rr), u(rr))) * 40.0;
+                    r = Ray{eye, normalize(target - eye)};
+                }
+                const auto want = ref->trav.maximum(r);
+                for (auto* t : {flat.get(), hier.get(), hierAll.get()}) {
+                    const auto got = t->trav.maximum(r);
+                    ASSERT_EQ(want.has_value(), got.has_value()) << kind << " ray " << k;
+                    if (!want) continue;
+                    ASSERT_EQ(want->value, got->value) << "kind " << kind << " c="
+                                                       << mp.cellsPerMacrocell << " ray " << k;
+                    ASSERT_EQ(want->t, got->t) << "kind " << kind << " ray " << k;
+                    ASSERT_EQ(want->voxel, got->voxel) << "kind " << kind << " ray " << k;
+                }
+                const auto got = batched.trav.maximum(r);
+                ASSERT_EQ(want.has_value(), got.has_value());
+                if (want) {
+                    ASSERT_EQ(want->value, got->value) << "batched, kind " << kind << " ray " << k;
+                    ASSERT_EQ(want->t, got->t);
+                }
+            }
+            // The skips did skip (else this test would prove nothing about them).
+            EXPECT_LT(hier->counters.cellsVisited, hierAll->counters.cellsVisited) << kind;
+            EXPECT_LT(hier->counters.macrocellsVisited, hierAll->counters.macrocellsVisited)
+                << kind;
+        }
+    }
+}
+
+// Once a ray's running max reaches the max of the macrocell it walks, the rest of that
+// macrocell is not even read: in a constant volume every ray examines one cell.
+TEST(Traversal, MipStopsAMacrocellOnceItsMaximumIsReached) {
+    auto vol = MemVolume::make({33, 33, 33}, [](uint64_t, uint64_t, uint64_t) { return 7.0f; });
+    Tracer<PointerAccess<float>> tr(vol->view(), {}, vol->access(), Method::exact(), true);
+    const auto m = tr.trav.maximum(Ray{{16.5, 16.25, -5}, {0, 0, 1}});
+    ASSERT_TRUE(m.has_value());
+    EXPECT_EQ(m->value, 7.0);
+    EXPECT_EQ(m->t, 5.0);  // first occurrence: where the ray enters
+    EXPECT_EQ(tr.counters.cellsVisited, 1u);
+    EXPECT_EQ(tr.counters.voxelReads, 8u);
+}
+
 TEST(Traversal, AccessManyListsEachBottomMacrocellSegmentOnce) {
     auto vol = MemVolume::make({33, 33, 33}, [](uint64_t x, uint64_t, uint64_t) { return float(x); });
     Tracer<testing::BatchedAccess<PointerAccess<float>>> tr(vol->view(), {100.0},  // never hit
