@@ -309,7 +309,8 @@ TEST(ImportDicom, RealHeadCtAsASeries) {
 // Lossy syntaxes decode to the lossy values: JPEG baseline (8-bit) and near-lossless JPEG-LS
 // (NEAR = 2: every value within 2 of the original), both on a smooth volume. DCMTK's lossy
 // JPEG encoder rescales the pixels and writes a RescaleIntercept (the minimum), so this also
-// checks that the intercept is applied.
+// checks that the intercept is applied. (Valgrind: DCMTK 3.6.7's near-lossless JPEG-LS encoder
+// writes one uninitialised pad byte after the end-of-image marker; decoders never read it.)
 TEST(ImportDicom, LossySyntaxesDecodeNearTheOriginal) {
     registerEncoders();
     TempDir dir;
