@@ -2,7 +2,7 @@ cmake_minimum_required(VERSION 3.25)
 project(vmdsm VERSION 0.1.0 LANGUAGES C CXX)
 
 # One target per folder of src/ (see docs/design.md, "Layout"); a folder depends only on
-# folders before it in: volume -> net -> vmdsm -> render -> cluster -> viewer -> app.
+# folders before it in: base -> volume -> net -> vmdsm -> render -> cluster -> viewer -> app.
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_CXX_EXTENSIONS OFF)
@@ -23,14 +23,14 @@ enable_testing()
 
 # Folders are added in dependency order; a folder that does not exist yet is skipped so the
 # tree builds while pieces are under way.
-foreach(dir volume net vmdsm render cluster viewer app)
+foreach(dir base volume net vmdsm render cluster viewer app)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/src/${dir}/CMakeLists.txt)
     add_subdirectory(src/${dir})
   endif()
 endforeach()
 
 if(VMDSM_BUILD_TESTS)
-  foreach(dir volume net vmdsm render cluster viewer app)
+  foreach(dir base volume net vmdsm render cluster viewer app)
     if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/tests/${dir}/CMakeLists.txt)
       add_subdirectory(tests/${dir})
     endif()
