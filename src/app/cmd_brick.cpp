@@ -15,9 +15,10 @@
 #include <vector>
 
 #include "app/commands.h"
+#include "base/fd_io.h"
+#include "base/format.h"
 #include "volume/bricker.h"
 #include "volume/importers/importers.h"
-#include "volume/importers/text_fields.h"
 
 namespace vmdsm::app {
 
@@ -33,36 +34,14 @@ struct BrickArgs {
     bool quiet = false;
 };
 
-// "1G", "512M", "1.5GiB", "4096" (bytes); binary units.
-std::optional<uint64_t> parseSize(const std::string& s) {
-    std::string t = volume::text::lower(volume::text::trim(s));
-    for (const char* suf : {"ib", "b"})
-        if (t.size() > 1 && volume::text::endsWith(t, suf) && !(t == "b"))
-            t.resize(t.size() - std::string(suf).size());
-    uint64_t mult = 1;
-    if (!t.empty()) {
-        switch (t.back()) {
-            case 'k': mult = uint64_t(1) << 10; break;
-            case 'm': mult = uint64_t(1) << 20; break;
-            case 'g': mult = uint64_t(1) << 30; break;
-            case 't': mult = uint64_t(1) << 40; break;
-            default: break;
-        }
-        if (mult != 1) t.pop_back();
-    }
-    auto v = volume::text::parseDouble(t);
-    if (!v || *v <= 0 || *v * double(mult) > 1.8e19) return std::nullopt;
-    return uint64_t(*v * double(mult));
-}
-
 std::string commandLine() {
     std::string out;
     int fd = ::open("/proc/self/cmdline", O_RDONLY | O_CLOEXEC);
     if (fd < 0) return out;
-    char buf[4096];
-    ssize_t n;
-    while ((n = ::read(fd, buf, sizeof buf)) > 0 && out.size() < 8192) out.append(buf, size_t(n));
+    out.resize(8192);  // enough of a command line for the provenance
+    auto n = base::readUpTo(fd, out.data(), out.size(), "/proc/self/cmdline");
     ::close(fd);
+    out.resize(n.ok() ? *n : 0);
     while (!out.empty() && out.back() == '\0') out.pop_back();
     for (char& c : out)
         if (c == '\0') c = ' ';
@@ -80,17 +59,7 @@ uint64_t residentBytes() {
     return n == 2 ? resident * uint64_t(::sysconf(_SC_PAGESIZE)) : 0;
 }
 
-std::string human(double b) {
-    const char* units[] = {"B", "KiB", "MiB", "GiB", "TiB"};
-    int u = 0;
-    while (b >= 1024 && u < 4) {
-        b /= 1024;
-        ++u;
-    }
-    char buf[32];
-    std::snprintf(buf, sizeof buf, u == 0 ? "%.0f %s" : "%.1f %s", b, units[u]);
-    return buf;
-}
+using base::formatBytes;
 
 // Redraws at most ten times a second; erases itself at the end.
 class ProgressBar {
@@ -103,7 +72,7 @@ public:
             std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
         if (p.phase == volume::BrickProgress::Phase::kFlushing) {
             std::fprintf(stderr, "\r\033[Kbricked %s in %.1f s; flushing to disk ...",
-                         human(double(p.total)).c_str(), secs);
+                         formatBytes(double(p.total)).c_str(), secs);
             std::fflush(stderr);
             drawn_ = true;
             return;
@@ -115,8 +84,8 @@ public:
         const double rate = secs > 0 ? double(p.done) / secs : 0;
         const double eta = rate > 0 ? double(p.total - p.done) / rate : 0;
         std::fprintf(stderr, "\r\033[K[%s] %3.0f%%  %s / %s  %.0f MB/s  ETA %.0f s", bar.c_str(),
-                     100 * f, human(double(p.done)).c_str(), human(double(p.total)).c_str(),
-                     rate / 1e6, eta);
+                     100 * f, formatBytes(double(p.done)).c_str(),
+                     formatBytes(double(p.total)).c_str(), rate / 1e6, eta);
         std::fflush(stderr);
         drawn_ = true;
     }
@@ -158,8 +127,8 @@ int runBrick(const BrickArgs& a, bool nanToGiven) {
         p.skip = a.skip;
         raw = p;
     }
-    auto memory = parseSize(a.memory);
-    if (!memory) return error("--memory '" + a.memory + "' is not a size (e.g. 1G, 512M)");
+    auto memory = base::parseBytes(a.memory);
+    if (!memory || *memory == 0) return error("--memory '" + a.memory + "' is not a size (e.g. 1G, 512M)");
 
     std::error_code ec;
     if (std::filesystem::exists(a.output, ec) && std::filesystem::exists(a.input, ec) &&
@@ -204,9 +173,9 @@ int runBrick(const BrickArgs& a, bool nanToGiven) {
                     a.output.c_str(), (unsigned long long)h.dims[0],
                     (unsigned long long)h.dims[1], (unsigned long long)h.dims[2],
                     std::string(volume::voxelTypeName(h.voxelType)).c_str(), h.valueMin,
-                    h.valueMax, human(double(h.fileBytes)).c_str(), r->seconds, mbs, r->threads,
-                    human(double(r->plan.totalBytes())).c_str(), human(double(*memory)).c_str(),
-                    r->plan.slabBuffers, r->plan.slabBuffers == 1 ? "" : "s");
+                    h.valueMax, formatBytes(double(h.fileBytes)).c_str(), r->seconds, mbs,
+                    r->threads, formatBytes(double(r->plan.totalBytes())).c_str(),
+                    formatBytes(double(*memory)).c_str(), r->plan.slabBuffers, r->plan.slabBuffers == 1 ? "" : "s");
         if (nanToGiven && r->nonFiniteMapped > 0)
             std::fprintf(stderr, "vmdsm brick: %llu NaN/Inf voxels stored as %g\n",
                          (unsigned long long)r->nonFiniteMapped, a.nanTo);

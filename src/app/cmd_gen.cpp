@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "app/commands.h"
+#include "base/format.h"
 #include "app/deprecated_alias.h"
 #include "volume/bricked_volume.h"
 #include "volume/generate.h"
@@ -39,17 +40,7 @@ struct GenArgs {
 
 constexpr uint64_t kMaxInMemoryStatsBytes = uint64_t(4) << 30;
 
-std::string human(double b) {
-    const char* units[] = {"B", "KiB", "MiB", "GiB", "TiB"};
-    int u = 0;
-    while (b >= 1024 && u < 4) {
-        b /= 1024;
-        ++u;
-    }
-    char buf[32];
-    std::snprintf(buf, sizeof buf, u == 0 ? "%.0f %s" : "%.1f %s", b, units[u]);
-    return buf;
-}
+using base::formatBytes;
 
 double secondsSince(std::chrono::steady_clock::time_point t) {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
@@ -201,7 +192,7 @@ int runGen(const GenArgs& a) {
                          (unsigned long long)spec.dims[1], (unsigned long long)spec.dims[2],
                          std::string(volume::voxelTypeName(spec.type)).c_str(),
                          (unsigned long long)l.numBricks(), h->valueMin, h->valueMax,
-                         human(double(h->fileBytes)).c_str(), secs,
+                         formatBytes(double(h->fileBytes)).c_str(), secs,
                          double(h->dataBytes) / secs / 1e6, threads);
         if (a.stats) {
             auto f = volume::BrickedVolume::open(a.output);
@@ -211,8 +202,9 @@ int runGen(const GenArgs& a) {
     } else {
         if (l.totalBytes() > kMaxInMemoryStatsBytes)
             return error("--stats without -o keeps the volume in memory, and " +
-                         human(double(l.totalBytes())) + " is more than the " +
-                         human(double(kMaxInMemoryStatsBytes)) + " allowed: give -o OUT.vmdsm");
+                         formatBytes(double(l.totalBytes())) + " is more than the " +
+                         formatBytes(double(kMaxInMemoryStatsBytes)) +
+                         " allowed: give -o OUT.vmdsm");
         memory.resize(l.totalBytes());
         std::atomic<uint64_t> next{0}, done{0};
         auto work = [&] {

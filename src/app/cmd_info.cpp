@@ -3,23 +3,14 @@
 #include <string>
 
 #include "app/commands.h"
+#include "base/format.h"
 #include "volume/bricked_volume.h"
 
 namespace vmdsm::app {
 
 namespace {
 
-std::string humanBytes(double b) {
-    const char* units[] = {"B", "KiB", "MiB", "GiB", "TiB"};
-    int u = 0;
-    while (b >= 1024 && u < 4) {
-        b /= 1024;
-        ++u;
-    }
-    char buf[64];
-    std::snprintf(buf, sizeof buf, u == 0 ? "%.0f %s" : "%.2f %s", b, units[u]);
-    return buf;
-}
+using base::formatBytes;
 
 int runInfo(const std::string& path, bool json, double iso, bool haveIso) {
     auto vol = volume::BrickedVolume::open(path);
@@ -46,12 +37,12 @@ int runInfo(const std::string& path, bool json, double iso, bool haveIso) {
                 "levels %u/%u/%u\n",
                 (unsigned long long)l.bricksPerAxis()[0], (unsigned long long)l.bricksPerAxis()[1],
                 (unsigned long long)l.bricksPerAxis()[2], (unsigned long long)l.numBricks(),
-                (unsigned long long)l.brickEdge(), humanBytes(double(l.bytesPerBrick())).c_str(),
-                h.shape.n, h.shape.m, h.shape.o);
+                (unsigned long long)l.brickEdge(),
+                formatBytes(double(l.bytesPerBrick()), 2).c_str(), h.shape.n, h.shape.m, h.shape.o);
     std::printf("padded dims  %llu x %llu x %llu  (data %s, file %s)\n",
                 (unsigned long long)l.paddedDims()[0], (unsigned long long)l.paddedDims()[1],
-                (unsigned long long)l.paddedDims()[2], humanBytes(double(h.dataBytes)).c_str(),
-                humanBytes(double(h.fileBytes)).c_str());
+                (unsigned long long)l.paddedDims()[2], formatBytes(double(h.dataBytes), 2).c_str(),
+                formatBytes(double(h.fileBytes), 2).c_str());
     std::printf("macrocells   %d levels, bottom %u^3 cells, group %u^3\n", g.numLevels(),
                 h.macrocell.cellsPerMacrocell, h.macrocell.group);
     for (int lv = 0; lv < g.numLevels(); ++lv) {

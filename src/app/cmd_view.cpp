@@ -41,6 +41,7 @@
 #include "app/cluster_cli.h"
 #include "app/commands.h"
 #include "app/net_options.h"
+#include "base/fd_io.h"
 #include "net/local_launcher.h"
 #include "viewer/cluster_source.h"
 #include "viewer/http_server.h"
@@ -120,7 +121,7 @@ int serve(const std::shared_ptr<viewer::FrameSource>& source, const ViewArgs& a,
         bool ok = false;
         if (fd >= 0) {
             const std::string line = u + "\n";
-            ok = ::write(fd, line.data(), line.size()) == ssize_t(line.size());
+            ok = base::writeFull(fd, line.data(), line.size(), a.tokenFile).ok();
             ok = (::close(fd) == 0) && ok;
         }
         if (!ok) {

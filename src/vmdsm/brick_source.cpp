@@ -7,6 +7,7 @@
 #include <cstring>
 #include <vector>
 
+#include "base/fd_io.h"
 #include "volume/bricked_volume.h"
 #include "volume/voxel_type.h"
 
@@ -51,18 +52,8 @@ Status FileBrickSource::fillRange(uint64_t b, uint64_t offset, void* dst, uint64
     if (b >= layout_.numBricks()) return fail(path_, ": brick ", b, " out of range");
     if (offset > size || bytes > size - offset)
         return fail(path_, ": range ", offset, "+", bytes, " outside brick ", b);
-    const uint64_t base = dataOffset_ + b * size + offset;
-    char* p = static_cast<char*>(dst);
-    uint64_t done = 0;
-    while (done < bytes) {
-        ssize_t n = ::pread(fd_, p + done, bytes - done, off_t(base + done));
-        if (n < 0 && errno == EINTR) continue;
-        if (n <= 0)
-            return fail(path_, ": reading brick ", b, " failed: ",
-                        n < 0 ? std::strerror(errno) : "unexpected end of file");
-        done += uint64_t(n);
-    }
-    return {};
+    return base::preadFull(fd_, dst, bytes, dataOffset_ + b * size + offset,
+                           path_ + " brick " + std::to_string(b));
 }
 
 std::unique_ptr<FunctionBrickSource> makeVoxelFunctionSource(

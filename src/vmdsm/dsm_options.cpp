@@ -6,6 +6,8 @@
 #include <map>
 #include <utility>
 
+#include "base/format.h"
+
 namespace vmdsm::dsm {
 
 std::string_view modeName(DsmMode m) {
@@ -26,57 +28,10 @@ std::string_view accessName(AccessPattern a) {
     return "?";
 }
 
-Result<uint64_t> parseByteSize(std::string_view text) {
-    std::string s(text);
-    while (!s.empty() && s.back() == ' ') s.pop_back();
-    if (s.empty()) return fail("empty byte size");
-    uint64_t mult = 1;
-    std::string num = s;
-    const char last = s.back();
-    auto unit = [&](char c) -> uint64_t {
-        switch (c) {
-            case 'k': case 'K': return uint64_t(1) << 10;
-            case 'm': case 'M': return uint64_t(1) << 20;
-            case 'g': case 'G': return uint64_t(1) << 30;
-            case 't': case 'T': return uint64_t(1) << 40;
-        }
-        return 0;
-    };
-    if (s.size() >= 3 && (s.ends_with("iB") || s.ends_with("ib"))) {
-        mult = unit(s[s.size() - 3]);
-        num = s.substr(0, s.size() - 3);
-    } else if (s.size() >= 2 && (last == 'B' || last == 'b') && unit(s[s.size() - 2])) {
-        mult = unit(s[s.size() - 2]);
-        num = s.substr(0, s.size() - 2);
-    } else if (unit(last)) {
-        mult = unit(last);
-        num = s.substr(0, s.size() - 1);
-    }
-    if (mult == 0 || num.empty()) return fail("'", s, "' is not a byte size (e.g. 4096, 32k, 256M, 1G)");
-    char* end = nullptr;
-    const double v = std::strtod(num.c_str(), &end);
-    if (end == num.c_str() || *end != '\0' || !(v >= 0) || !std::isfinite(v))
-        return fail("'", s, "' is not a byte size (e.g. 4096, 32k, 256M, 1G)");
-    const double bytes = v * double(mult);
-    if (bytes > 1.8e19) return fail("'", s, "' is too large");
-    return uint64_t(std::llround(bytes));
-}
+// The flag parsers' names for base/format.h's, which hold the one copy of each.
+Result<uint64_t> parseByteSize(std::string_view text) { return base::parseBytes(text); }
 
-std::string formatBytes(uint64_t b) {
-    char buf[48];
-    const char* units[] = {"B", "KiB", "MiB", "GiB", "TiB"};
-    double v = double(b);
-    int u = 0;
-    while (v >= 1024 && u < 4) {
-        v /= 1024;
-        ++u;
-    }
-    if (u == 0 || std::fabs(v - std::round(v)) < 1e-9)
-        std::snprintf(buf, sizeof buf, "%.0f %s", v, units[u]);
-    else
-        std::snprintf(buf, sizeof buf, "%.2f %s", v, units[u]);
-    return buf;
-}
+std::string formatBytes(uint64_t b) { return base::formatBytesExact(b); }
 
 Status DsmOptions::validate() const {
     if (unitBytes != 4096 && unitBytes != 32768)

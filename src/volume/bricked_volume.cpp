@@ -8,6 +8,8 @@
 #include <cerrno>
 #include <cstring>
 
+#include "base/fd_io.h"
+
 namespace vmdsm::volume {
 
 namespace {
@@ -15,7 +17,7 @@ namespace {
 Result<VolumeHeader> parseHeader(int fd, const std::string& path, uint64_t fileSize) {
     if (fileSize < 16) return fail(path, ": not a vmdsm bricked volume (file has ", fileSize, " bytes)");
     char head[16];
-    if (::pread(fd, head, 16, 0) != 16) return fail(path, ": cannot read header: ", std::strerror(errno));
+    VMDSM_TRY(base::preadFull(fd, head, 16, 0, path + " header"));
     if (std::memcmp(head, kMagic, 8) != 0)
         return fail(path, ": not a vmdsm bricked volume (bad magic; an unfinished or foreign file)");
     uint64_t len;
@@ -23,8 +25,7 @@ Result<VolumeHeader> parseHeader(int fd, const std::string& path, uint64_t fileS
     if (len == 0 || len > kHeaderReserve - 16 || 16 + len > fileSize)
         return fail(path, ": header length ", len, " is invalid");
     std::string json(len, '\0');
-    if (::pread(fd, json.data(), len, 16) != ssize_t(len))
-        return fail(path, ": cannot read header: ", std::strerror(errno));
+    VMDSM_TRY(base::preadFull(fd, json.data(), len, 16, path + " header"));
     nlohmann::json j = nlohmann::json::parse(json, nullptr, false);
     if (j.is_discarded()) return fail(path, ": header is not valid JSON");
     auto h = VolumeHeader::fromJson(j, path);
@@ -154,18 +155,8 @@ double BrickedVolume::voxel(uint64_t x, uint64_t y, uint64_t z) const {
 Status BrickedVolume::readBrick(uint64_t b, void* dst) const {
     if (b >= layout_.numBricks()) return fail(path_, ": brick ", b, " out of range");
     const uint64_t size = layout_.bytesPerBrick();
-    const uint64_t off = header_.dataOffset + b * size;
-    char* p = static_cast<char*>(dst);
-    uint64_t done = 0;
-    while (done < size) {
-        ssize_t n = ::pread(fd_, p + done, size - done, off_t(off + done));
-        if (n < 0 && errno == EINTR) continue;
-        if (n <= 0)
-            return fail(path_, ": reading brick ", b, " failed: ",
-                        n < 0 ? std::strerror(errno) : "unexpected end of file");
-        done += uint64_t(n);
-    }
-    return {};
+    return base::preadFull(fd_, dst, size, header_.dataOffset + b * size,
+                           path_ + " brick " + std::to_string(b));
 }
 
 }  // namespace vmdsm::volume

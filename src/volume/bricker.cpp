@@ -27,6 +27,7 @@
 #include <emmintrin.h>
 #endif
 
+#include "base/format.h"
 #include "volume/dataset_writer.h"
 #include "volume/importers/voxel_stream.h"
 #include "volume/macrocell_grid.h"
@@ -40,11 +41,7 @@ constexpr uint64_t kReadAheadSlabs = 2;               // map mode: page-cache re
 constexpr uint64_t kStreamAllowance = uint64_t(4) << 20;  // zlib, ASCII and skip buffers
 constexpr float kInf = std::numeric_limits<float>::infinity();
 
-std::string mib(uint64_t b) {
-    char buf[32];
-    std::snprintf(buf, sizeof buf, "%.1f MiB", double(b) / double(1 << 20));
-    return buf;
-}
+using base::formatMiB;
 
 // JSON strings must be UTF-8: bytes that are not become '?'.
 std::string utf8(const std::string& s) {
@@ -754,12 +751,12 @@ Result<MemoryPlan> planMemory(const ImportSource& src, const BrickLayout& layout
         p.slabBuffers = 1;
     } else {
         const std::string& who = src.headerPath.empty() ? src.dataPath : src.headerPath;
-        return fail(who, ": the memory bound of ", mib(budget), " is too small: one slab of ",
+        return fail(who, ": the memory bound of ", formatMiB(budget), " is too small: one slab of ",
                     p.planes, " z-planes (", src.dims[0], " x ", src.dims[1], " x ", p.planes, " ",
                     sampleTypeName(src.sampleType), ", needed to complete a row of ",
-                    layout.brickEdge(), "^3 bricks) takes ", mib(p.slabBytes), ", plus ",
-                    mib(p.fixedBytes), " for macrocells, brick buffers and the program; allow at "
-                    "least ", mib(p.slabBytes + p.fixedBytes),
+                    layout.brickEdge(), "^3 bricks) takes ", formatMiB(p.slabBytes), ", plus ",
+                    formatMiB(p.fixedBytes), " for macrocells, brick buffers and the program; "
+                    "allow at least ", formatMiB(p.slabBytes + p.fixedBytes),
                     " (--memory), or use smaller bricks (--brick-levels)");
     }
     return p;

@@ -11,6 +11,8 @@
 #include <cstring>
 #include <filesystem>
 
+#include "base/fd_io.h"
+
 namespace vmdsm::volume {
 
 namespace {
@@ -104,19 +106,7 @@ DatasetWriter::~DatasetWriter() {
 }
 
 Status DatasetWriter::writeAll(const void* data, uint64_t size, uint64_t offset) {
-    const char* p = static_cast<const char*>(data);
-    while (size > 0) {
-        ssize_t n = ::pwrite(fd_, p, size, off_t(offset));
-        if (n < 0) {
-            if (errno == EINTR) continue;
-            return fail(path_, ": write failed at offset ", offset, ": ", std::strerror(errno));
-        }
-        if (n == 0) return fail(path_, ": write made no progress at offset ", offset);
-        p += n;
-        size -= uint64_t(n);
-        offset += uint64_t(n);
-    }
-    return {};
+    return base::pwriteFull(fd_, data, size, offset, path_);
 }
 
 Status DatasetWriter::writeBrick(uint64_t b, const void* data) {

@@ -10,6 +10,8 @@
 #include <cstring>
 #include <filesystem>
 
+#include "base/fd_io.h"
+
 namespace vmdsm::volume::text {
 
 namespace {
@@ -117,20 +119,10 @@ Result<std::string> readFilePrefix(const std::string& path, uint64_t maxBytes) {
     int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
     if (fd < 0) return fail(path, ": cannot open: ", std::strerror(errno));
     std::string out(maxBytes, '\0');
-    uint64_t got = 0;
-    while (got < maxBytes) {
-        ssize_t n = ::pread(fd, out.data() + got, maxBytes - got, off_t(got));
-        if (n < 0 && errno == EINTR) continue;
-        if (n < 0) {
-            int e = errno;
-            ::close(fd);
-            return fail(path, ": cannot read: ", std::strerror(e));
-        }
-        if (n == 0) break;
-        got += uint64_t(n);
-    }
+    auto got = base::preadUpTo(fd, out.data(), maxBytes, 0, path);
     ::close(fd);
-    out.resize(got);
+    if (!got) return got.error();
+    out.resize(*got);
     return out;
 }
 

@@ -14,6 +14,7 @@
 #include <limits>
 #include <vector>
 
+#include "base/fd_io.h"
 #include "volume/importers/text_fields.h"
 
 namespace vmdsm::volume {
@@ -53,13 +54,9 @@ public:
     Result<uint64_t> readSome(void* dst, uint64_t n) override {
         n = std::min({n, end_ - pos_, kMaxPread});
         if (n == 0) return uint64_t(0);
-        for (;;) {
-            ssize_t r = ::pread(fd_.get(), dst, n, off_t(pos_));
-            if (r < 0 && errno == EINTR) continue;
-            if (r < 0) return fail(path_, ": read failed at byte ", pos_, ": ", std::strerror(errno));
-            pos_ += uint64_t(r);
-            return uint64_t(r);
-        }
+        auto r = base::preadSome(fd_.get(), dst, n, pos_, path_);
+        if (r.ok()) pos_ += *r;
+        return r;
     }
     uint64_t inputBytes() const override { return pos_ - start_; }
 
@@ -137,16 +134,13 @@ private:
             struct stat st {};
             if (::fstat(fd_.get(), &st) == 0) fileSize_ = uint64_t(st.st_size);
         }
-        for (;;) {
-            ssize_t r = ::pread(fd_.get(), in_.data(), in_.size(), off_t(pos_));
-            if (r < 0 && errno == EINTR) continue;
-            if (r < 0) return fail(path_, ": read failed at byte ", pos_, ": ", std::strerror(errno));
-            if (r == 0) fileEof_ = true;
-            pos_ += uint64_t(r);
-            zs_.next_in = in_.data();
-            zs_.avail_in = uInt(r);
-            return {};
-        }
+        auto r = base::preadSome(fd_.get(), in_.data(), in_.size(), pos_, path_);
+        if (!r) return r.error();
+        if (*r == 0) fileEof_ = true;
+        pos_ += *r;
+        zs_.next_in = in_.data();
+        zs_.avail_in = uInt(*r);
+        return {};
     }
 
     std::string path_;
