@@ -28,28 +28,22 @@ namespace {
 // Registers the role's handlers and peer-lost callback on `comm`, joins the cluster, and on a
 // failed join names whom this rank was waiting for.
 template <class Role>
-Status joinAs(Role& role, net::Communicator& comm, const net::ClusterConfig& cluster,
-              const RunOptions& o) {
+Status joinAs(Role& role, net::Communicator& comm, const net::ClusterConfig& cluster) {
     const int rank = cluster.rank;
     const bool isSupervisor = rank == 0;
     if (Status s = registerTypes(comm, role.handlers()); !s) return s.error();
     comm.onPeerLost([&role](int peer, std::string_view why) { role.onPeerLost(peer, why); });
     if (Status s = comm.join(cluster); !s) {
-        // Name whom we were waiting for: the message layer says which ranks never connected;
-        // add each one's host-file address (o.peerAddresses) when there is one.
-        std::string who;
-        for (int r : comm.unjoinedPeers()) {
-            who += (who.empty() ? "" : ", ") + std::string("rank ") + std::to_string(r);
-            if (size_t(r) < o.peerAddresses.size())
-                who += " (" + o.peerAddresses[size_t(r)].toString() + " in the host file)";
-        }
-        if (!who.empty())
-            who = "; rank " + std::to_string(rank) + " never heard from " + who + " (launched by " +
-                  cluster.source + ")";
+        // A join that timed out waiting for peers names them itself (with their host-file
+        // addresses); say how they were launched. A worker's other failures are about reaching
+        // rank 0: say where it looked.
+        Error e = prefixed(s.error(), "joining the cluster: ");
+        if (s.code() == ErrorCode::kTimeout)
+            e.message += " (launched by " + cluster.source + ")";
         else if (!isSupervisor)
-            who = "; could not join rank 0" +
-                  (cluster.coordinator ? " at " + cluster.coordinator->toString() : std::string());
-        return fail("joining the cluster: ", s.message(), who);
+            e.message += "; could not join rank 0" +
+                         (cluster.coordinator ? " at " + cluster.coordinator->toString() : "");
+        return e;
     }
     // Everyone has read rank 0's address: the rendezvous file has served (none is left behind).
     if (isSupervisor && !cluster.rendezvousFile.empty()) (void)::unlink(cluster.rendezvousFile.c_str());
@@ -80,12 +74,12 @@ Result<RunSummary> runCluster(const net::ClusterConfig& cluster, const RunOption
     Result<RunSummary> out = fail("no run");
     if (cluster.rank == 0) {
         SupervisorRun sup(cluster, o, v, comm);
-        Status joined = joinAs(sup, comm, cluster, o);
+        Status joined = joinAs(sup, comm, cluster);
         out = joined ? sup.run(onFrame) : Result<RunSummary>(joined.error());
         comm.stop();
     } else {
         WorkerRun worker(cluster, o, v, comm, **transport);
-        Status joined = joinAs(worker, comm, cluster, o);
+        Status joined = joinAs(worker, comm, cluster);
         out = joined ? worker.run() : Result<RunSummary>(joined.error());
         comm.stop();
     }

@@ -130,8 +130,7 @@ const TypeTable& handshakeTypes() {
 }
 
 Status connectHandshake(int fd, std::span<const uint8_t> secret, const Hello& hello,
-                        Deadline deadline, bool* secretMismatch) {
-    if (secretMismatch) *secretMismatch = false;
+                        Deadline deadline) {
     auto helloBody = encodeHello(hello);
     MessageHeader h;
     h.type = wire_type::kHello;
@@ -144,8 +143,7 @@ Status connectHandshake(int fd, std::span<const uint8_t> secret, const Hello& he
     std::memcpy(na.data(), challenge->data(), na.size());
     std::memcpy(macA.data(), challenge->data() + na.size(), macA.size());
     if (!macEqual(macA, acceptorMac(secret, helloBody, na))) {
-        if (secretMismatch) *secretMismatch = true;
-        return fail("rank ", hello.toRank,
+        return fail(ErrorCode::kAuth, "rank ", hello.toRank,
                     " failed to prove it holds the cluster secret (is the secret the same on "
                     "every rank?)");
     }
@@ -156,8 +154,9 @@ Status connectHandshake(int fd, std::span<const uint8_t> secret, const Hello& he
     auto welcome = expectFrame(fd, wire_type::kWelcome, 0, deadline,
                                "waiting for the welcome (is the secret the same on every rank?)");
     if (!welcome) {
-        if (secretMismatch) *secretMismatch = true;
-        return welcome.error();
+        Error e = welcome.error();
+        e.code = ErrorCode::kAuth;
+        return e;
     }
     return {};
 }
@@ -186,7 +185,7 @@ Result<Hello> acceptHandshake(int fd, std::span<const uint8_t> secret, int myRan
     Mac macC;
     std::memcpy(macC.data(), proof->data(), macC.size());
     if (!macEqual(macC, connectorMac(secret, *helloBody, na)))
-        return fail("connection claiming to be rank ", hello->fromRank,
+        return fail(ErrorCode::kAuth, "connection claiming to be rank ", hello->fromRank,
                     " failed authentication (wrong secret)");
     h.type = wire_type::kWelcome;
     VMDSM_TRY(writeFrame(fd, h, {}, deadline));

@@ -30,7 +30,7 @@
 #include <vector>
 
 #include "net/wire.h"
-#include "volume/result.h"
+#include "base/result.h"
 
 namespace vmdsm::net {
 
@@ -71,10 +71,11 @@ using Deadline = std::chrono::steady_clock::time_point;
 
 // Blocking handshakes on a connected socket. The acceptor checks that hello.toRank == myRank
 // and hello.clusterSize == clusterSize and returns the verified Hello.
-// *secretMismatch (if given) is set when the failure shows the two sides hold different
-// secrets: the acceptor's proof did not verify, or it hung up right after our proof.
+// A failure that shows the two sides hold different secrets has code ErrorCode::kAuth: for the
+// connector, the acceptor's proof did not verify or it hung up right after our proof; for the
+// acceptor, the connector's proof did not verify.
 Status connectHandshake(int fd, std::span<const uint8_t> secret, const Hello& hello,
-                        Deadline deadline, bool* secretMismatch = nullptr);
+                        Deadline deadline);
 Result<Hello> acceptHandshake(int fd, std::span<const uint8_t> secret, int myRank,
                               int clusterSize, Deadline deadline);
 

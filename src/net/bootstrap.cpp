@@ -14,11 +14,13 @@
 #include <sstream>
 #include <thread>
 
+#include "base/errno_text.h"
+
 namespace vmdsm::net {
 
 namespace {
 
-std::string errnoText(int e) { return std::strerror(e); }
+using base::errnoText;
 
 Result<int> parseInt(std::string_view s, const char* what) {
     int v = 0;
@@ -268,6 +270,7 @@ Result<ClusterConfig> resolveCluster(const BootstrapOptions& o, const Environmen
     c.rank = *rank;
     c.size = *size;
     c.source = source;
+    c.hostFile = hosts;
 
     // Where this rank listens.
     if (!o.listen.empty()) {

@@ -37,7 +37,7 @@
 #include <string_view>
 #include <vector>
 
-#include "volume/result.h"
+#include "base/result.h"
 
 namespace vmdsm::net {
 
@@ -62,6 +62,8 @@ struct ClusterConfig {
     std::string rendezvousFile;            // rank 0 publishes its address here; others poll
     std::vector<uint8_t> secret;           // the cluster's shared secret
     std::string source = "single";         // "launch", "mpirun", "srun", "hostfile", "explicit"
+    std::vector<HostPort> hostFile;        // every rank's address from a host file, if there
+                                           // was one (join() names a missing rank by it)
 };
 
 // What a subcommand's command line said (see app/net_options.h for the flags).

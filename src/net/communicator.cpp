@@ -32,10 +32,7 @@ Status Communicator::registerType(MessageType type, std::string_view name, uint3
 
 void Communicator::onPeerLost(PeerLostCallback callback) { impl_->peerLost = std::move(callback); }
 
-std::vector<int> Communicator::unjoinedPeers() const { return impl_->joinMissing; }
-
 Status Communicator::join(const ClusterConfig& cluster) {
-    impl_->joinMissing.clear();
     Status s = impl_->join(cluster);
     if (!s) impl_->unjoin();  // leave the object destructible and inert
     return s;
@@ -142,7 +139,7 @@ Status Communicator::barrier(std::chrono::milliseconds timeout) {
     if (I.onLoopThread()) return fail("barrier() on the event-loop thread would wait for itself");
     uint64_t epoch;
     {
-        std::lock_guard lk(I.barrierMu);
+        base::MutexLock lk(I.barrierMu);
         if (I.barrierBroken) return fail("barrier: a rank is gone or the communicator stopped");
         epoch = ++I.barrierCalls;
     }
@@ -160,9 +157,10 @@ Status Communicator::barrier(std::chrono::milliseconds timeout) {
         VMDSM_TRY(I.sendFrame(*I.conns[I.meshOf[0]], h, Buffers(&b, 1), deadline));
         I.count(0, h.type, 0, kHeaderBytes + 8);
     }
-    std::unique_lock lk(I.barrierMu);
-    if (!I.barrierCv.wait_until(lk, deadline,
-                                [&] { return I.barrierReleased >= epoch || I.barrierBroken; }))
+    base::MutexLock lk(I.barrierMu);
+    if (!I.barrierCv.wait_until(lk, deadline, [&]() REQUIRES(I.barrierMu) {
+            return I.barrierReleased >= epoch || I.barrierBroken;
+        }))
         return fail("barrier ", epoch, " timed out after ", timeout.count(), " ms");
     if (I.barrierReleased < epoch) return fail("barrier ", epoch, ": a rank is gone");
     return {};
@@ -213,7 +211,7 @@ NetStats Communicator::stats() const {
             }
         ps.connected = I.alive[size_t(p)].load();
         if (!ps.connected) {
-            std::lock_guard lk(I.peersMu);
+            base::MutexLock lk(I.peersMu);
             ps.closeReason = I.lostReason[size_t(p)];
         }
         st.peers.push_back(std::move(ps));

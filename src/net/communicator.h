@@ -84,7 +84,7 @@
 #include "net/bootstrap.h"
 #include "net/stats.h"
 #include "net/wire.h"
-#include "volume/result.h"
+#include "base/result.h"
 
 namespace vmdsm::net {
 
@@ -201,14 +201,13 @@ public:
     void onPeerLost(PeerLostCallback callback);
 
     // Connects and authenticates the mesh and the direct channels, then starts the loop.
-    // Blocks until all peers are connected or options.joinTimeout passes. A join that times out
-    // waiting for peers names them: "…; not connected: rank 2; connected: rank 1 at host:port"
-    // (addresses as far as this rank knows them: rank 0 learns a peer's from its registration,
-    // the others from the peer table).
+    // Blocks until all peers are connected or options.joinTimeout passes. The error's code says
+    // why a join failed: kTimeout when it timed out waiting for peers, and then the message
+    // names them: "…; never heard from rank 2 (host:port in the host file); connected: rank 1
+    // at host:port" (addresses as far as this rank knows them: rank 0 learns a peer's from its
+    // registration, the others from the peer table; else cluster.hostFile's); kAuth when the
+    // secrets differ; kNotFound when no rank 0 answered at its address.
     Status join(const ClusterConfig& cluster);
-    // After join() failed: the ranks this rank was still waiting for (empty otherwise, and
-    // empty when the failure was not a wait for peers, e.g. a bad secret or no rank 0).
-    std::vector<int> unjoinedPeers() const;
 
     // ---- after join(), from any thread ----
 

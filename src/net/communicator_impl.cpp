@@ -33,7 +33,7 @@ Status Communicator::Impl::checkPeer(int peer) const {
     if (peer < 0 || peer >= size) return fail("rank ", peer, " is outside 0..", size - 1);
     if (peer == rank) return fail("rank ", peer, " is this process; it cannot message itself");
     if (!alive[size_t(peer)].load(std::memory_order_acquire)) {
-        std::lock_guard lk(peersMu);
+        base::MutexLock lk(peersMu);
         return fail("rank ", peer, " is gone: ", lostReason[size_t(peer)]);
     }
     return {};
@@ -96,7 +96,10 @@ Status Communicator::Impl::join(const ClusterConfig& cfg) {
     setUpCounters();
     alive.reset(new std::atomic<bool>[size_t(size)]);
     for (int p = 0; p < size; ++p) alive[size_t(p)].store(p != rank);
-    lostReason.assign(size_t(size), "");
+    {
+        base::MutexLock lk(peersMu);
+        lostReason.assign(size_t(size), "");
+    }
     meshOf.assign(size_t(size), kNoConnection);
     channels.resize(size);
 
@@ -105,7 +108,7 @@ Status Communicator::Impl::join(const ClusterConfig& cfg) {
         return startLoop();
     }
 
-    auto mesh = joinMesh(cfg, opt, log, authFailures, joinMissing);
+    auto mesh = joinMesh(cfg, opt, log, authFailures);
     if (!mesh) return mesh.error();
 
     // Connections for the loop: mesh first (index = order), then the server ends of channels.
@@ -288,7 +291,7 @@ void Communicator::Impl::maybeFinalize(Connection& c) {
 void Communicator::Impl::peerGone(int peer, const char* reason) {
     if (!alive[size_t(peer)].exchange(false)) return;
     {
-        std::lock_guard lk(peersMu);
+        base::MutexLock lk(peersMu);
         lostReason[size_t(peer)] = reason;
     }
     // Requests waiting on it fail now (except one whose body the loop is still receiving into
@@ -308,7 +311,7 @@ void Communicator::Impl::peerGone(int peer, const char* reason) {
     if (rank == 0 || peer == 0) {
         std::vector<uint64_t> open;
         {
-            std::lock_guard lk(barrierMu);
+            base::MutexLock lk(barrierMu);
             barrierBroken = true;
             for (const auto& [epoch, n] : barrierArrivals) open.push_back(epoch);
             barrierArrivals.clear();
@@ -488,7 +491,7 @@ bool Communicator::Impl::onMessage(Connection& c, const MessageHeader& h,
                 onBarrierArrive(epoch);
             } else {
                 {
-                    std::lock_guard lk(barrierMu);
+                    base::MutexLock lk(barrierMu);
                     if (epoch & kBarrierFailed)
                         barrierBroken = true;
                     else
@@ -529,7 +532,7 @@ void Communicator::Impl::onBarrierArrive(uint64_t epoch) {
     bool release = false;
     bool failed = false;
     {
-        std::lock_guard lk(barrierMu);
+        base::MutexLock lk(barrierMu);
         failed = barrierBroken;  // a rank is gone: this barrier can never complete
     }
     if (failed) {
@@ -537,7 +540,7 @@ void Communicator::Impl::onBarrierArrive(uint64_t epoch) {
         return;
     }
     {
-        std::lock_guard lk(barrierMu);
+        base::MutexLock lk(barrierMu);
         int& n = barrierArrivals[epoch];
         if (++n == size) {
             barrierArrivals.erase(epoch);
@@ -549,7 +552,7 @@ void Communicator::Impl::onBarrierArrive(uint64_t epoch) {
 
 void Communicator::Impl::releaseBarrier(uint64_t epoch) {
     if ((epoch & kBarrierFailed) == 0) {
-        std::lock_guard lk(barrierMu);
+        base::MutexLock lk(barrierMu);
         barrierReleased = std::max(barrierReleased, epoch);
     }
     barrierCv.notify_all();
@@ -651,7 +654,7 @@ void Communicator::Impl::stop() {
     }
     channels.closeAll();
     {
-        std::lock_guard lk(barrierMu);
+        base::MutexLock lk(barrierMu);
         barrierBroken = true;
     }
     barrierCv.notify_all();

@@ -16,14 +16,13 @@
 #pragma once
 
 #include <atomic>
-#include <condition_variable>
 #include <cstdint>
 #include <map>
 #include <memory>
-#include <mutex>
 #include <string>
 #include <vector>
 
+#include "base/thread_annotations.h"
 #include "net/communicator.h"
 #include "net/connection.h"
 #include "net/direct_channel.h"
@@ -49,15 +48,14 @@ struct Communicator::Impl final : EventLoop::Client {
     PeerLostCallback peerLost;
     bool joined = false;
     int rank = 0, size = 1;
-    std::vector<int> joinMissing;  // after a failed join: the ranks still waited for
 
     // Connections: fixed after join(); indexes are stable and objects live until destruction.
     std::vector<std::unique_ptr<Connection>> conns;
     std::vector<uint32_t> meshOf;  // peer -> mesh connection index (kNoConnection for self)
     DirectChannels channels;       // our ends of the direct channels, by peer
     std::unique_ptr<std::atomic<bool>[]> alive;
-    mutable std::mutex peersMu;
-    std::vector<std::string> lostReason;  // guarded by peersMu
+    mutable base::Mutex peersMu;
+    std::vector<std::string> lostReason GUARDED_BY(peersMu);
 
     // Loop and stop.
     EventLoop loop;
@@ -70,12 +68,12 @@ struct Communicator::Impl final : EventLoop::Client {
     PendingRequests requests;
 
     // Barrier (rank 0 counts arrivals; every rank waits for its release).
-    std::mutex barrierMu;
-    std::condition_variable barrierCv;
-    uint64_t barrierCalls = 0;                // guarded by barrierMu
-    uint64_t barrierReleased = 0;             // guarded by barrierMu
-    std::map<uint64_t, int> barrierArrivals;  // guarded by barrierMu (rank 0)
-    bool barrierBroken = false;               // guarded by barrierMu
+    base::Mutex barrierMu;
+    base::CondVar barrierCv;
+    uint64_t barrierCalls GUARDED_BY(barrierMu) = 0;
+    uint64_t barrierReleased GUARDED_BY(barrierMu) = 0;
+    std::map<uint64_t, int> barrierArrivals GUARDED_BY(barrierMu);  // rank 0
+    bool barrierBroken GUARDED_BY(barrierMu) = false;
 
     // Counters.
     TrafficCounters traffic;

@@ -9,6 +9,7 @@
 #include <cstring>
 #include <thread>
 
+#include "base/errno_text.h"
 #include "net/socket.h"
 
 namespace vmdsm::net {
@@ -17,7 +18,7 @@ using Clock = std::chrono::steady_clock;
 
 namespace {
 
-std::string errnoText(int e) { return std::strerror(e); }
+using base::errnoText;
 
 // One non-blocking gather write from iov[first..k); advances the pieces past what the kernel
 // took. Returns false with errno set on a socket error (EAGAIN is not an error).
@@ -89,7 +90,7 @@ Connection::SendResult Connection::send(MessageHeader h, Buffers body, Clock::ti
     iovec* pv = pieces.data();
     const size_t k = pieces.size();
 
-    std::unique_lock lk(mu_);
+    base::MutexLock lk(mu_);
     for (;;) {
         if (closed_.load(std::memory_order_relaxed))
             return {fail("rank ", peer, ": connection closed (", closeReason_, ")")};
@@ -107,7 +108,7 @@ Connection::SendResult Connection::send(MessageHeader h, Buffers body, Clock::ti
                          " bytes waiting; the peer is not reading)")};
         counters_.queueWaits.fetch_add(1, std::memory_order_relaxed);
         ++spaceWaiters_;
-        spaceCv_.wait_until(lk, deadline);
+        spaceCv_.wait_for(lk, deadline - Clock::now());
         --spaceWaiters_;
     }
     size_t first = 0;
@@ -167,17 +168,17 @@ Connection::SendResult Connection::send(MessageHeader h, Buffers body, Clock::ti
 }
 
 std::string Connection::closeReason() const {
-    std::lock_guard lk(mu_);
+    base::MutexLock lk(mu_);
     return closeReason_;
 }
 
 bool Connection::queueEmpty() const {
-    std::lock_guard lk(mu_);
+    base::MutexLock lk(mu_);
     return queue_.empty();
 }
 
 Connection::LoopSend Connection::prepareLoopSend() {
-    std::lock_guard lk(mu_);
+    base::MutexLock lk(mu_);
     if (directWriter_) return LoopSend::kWriterBusy;
     if (closed_.load(std::memory_order_relaxed)) return LoopSend::kClosed;
     if (queue_.empty()) {
@@ -198,7 +199,7 @@ Connection::LoopSend Connection::prepareLoopSend() {
 bool Connection::loopSent(size_t bytes) {
     bool more, wake;
     {
-        std::lock_guard lk(mu_);
+        base::MutexLock lk(mu_);
         size_t left = bytes;
         while (left > 0 && !queue_.empty()) {
             size_t rest = queue_.front().size() - headSent_;
@@ -224,7 +225,7 @@ bool Connection::loopSent(size_t bytes) {
 
 bool Connection::markClosed(const char* reason) {
     {
-        std::lock_guard lk(mu_);
+        base::MutexLock lk(mu_);
         if (closed_.load(std::memory_order_relaxed)) return false;
         closed_.store(true, std::memory_order_release);
         closeReason_ = reason;
@@ -237,13 +238,13 @@ bool Connection::markClosed(const char* reason) {
 }
 
 bool Connection::writerActive() const {
-    std::lock_guard lk(mu_);
+    base::MutexLock lk(mu_);
     return directWriter_;
 }
 
 void Connection::closeForStop() {
     {
-        std::unique_lock lk(mu_);
+        base::MutexLock lk(mu_);
         closed_.store(true, std::memory_order_release);
         if (closeReason_.empty()) closeReason_ = "stopped";
         // A thread still writing a frame (its socket is shut down, so it ends quickly) must be

@@ -25,20 +25,19 @@
 
 #include <atomic>
 #include <chrono>
-#include <condition_variable>
 #include <cstddef>
 #include <cstdint>
 #include <deque>
 #include <memory>
-#include <mutex>
 #include <span>
 #include <string>
 #include <vector>
 
+#include "base/thread_annotations.h"
 #include "net/communicator.h"
 #include "net/frame_decoder.h"
 #include "net/wire.h"
-#include "volume/result.h"
+#include "base/result.h"
 
 namespace vmdsm::net {
 
@@ -141,16 +140,17 @@ private:
     const size_t sendQueueBytes_;
     SendCounters& counters_;
 
-    mutable std::mutex mu_;
-    std::condition_variable spaceCv_;
-    std::deque<std::vector<std::byte>> queue_;  // whole frames (the first possibly part-sent)
-    size_t queuedBytes_ = 0;
-    size_t headSent_ = 0;
-    bool loopOwned_ = false;     // the queue is non-empty and the loop drains it
-    bool directWriter_ = false;  // a calling thread is writing a frame, waiting for space
-    int spaceWaiters_ = 0;       // senders blocked in spaceCv_
+    mutable base::Mutex mu_;
+    base::CondVar spaceCv_;
+    // Whole frames (the first possibly part-sent).
+    std::deque<std::vector<std::byte>> queue_ GUARDED_BY(mu_);
+    size_t queuedBytes_ GUARDED_BY(mu_) = 0;
+    size_t headSent_ GUARDED_BY(mu_) = 0;
+    bool loopOwned_ GUARDED_BY(mu_) = false;     // the queue is non-empty; the loop drains it
+    bool directWriter_ GUARDED_BY(mu_) = false;  // a calling thread writes, waiting for space
+    int spaceWaiters_ GUARDED_BY(mu_) = 0;       // senders blocked in spaceCv_
     std::atomic<bool> closed_{false};  // written under mu_; read by the loop without it
-    std::string closeReason_;
+    std::string closeReason_ GUARDED_BY(mu_);
 };
 
 }  // namespace vmdsm::net

@@ -8,6 +8,7 @@
 #include <string>
 #include <string_view>
 
+#include "base/errno_text.h"
 #include "net/connection.h"
 
 namespace vmdsm::net {
@@ -16,7 +17,7 @@ using Clock = std::chrono::steady_clock;
 using std::chrono::milliseconds;
 
 namespace {
-std::string errnoText(int e) { return std::strerror(e); }
+using base::errnoText;
 }  // namespace
 
 void DirectChannel::breakOff() {
@@ -25,7 +26,8 @@ void DirectChannel::breakOff() {
 }
 
 void DirectChannel::close() {
-    std::lock_guard lk(mu);
+    mu.lock();
+    TimedMutexHold hold(mu, std::adopt_lock);
     broken_ = true;
     fd_.reset();
 }
@@ -135,8 +137,9 @@ std::optional<Result<Reply>> DirectChannels::call(int peer, MessageType type, Bu
                                                   const DirectCallContext& cx) {
     auto& list = byPeer_[size_t(peer)];
     for (auto& ch : list) {
-        if (ch->broken() || !ch->mu.try_lock()) continue;
-        std::unique_lock lk(ch->mu, std::adopt_lock);
+        if (ch->broken()) continue;
+        if (!ch->mu.try_lock()) continue;
+        TimedMutexHold hold(ch->mu, std::adopt_lock);
         if (ch->broken()) continue;
         return ch->call(type, body, o, cx);
     }
@@ -145,10 +148,10 @@ std::optional<Result<Reply>> DirectChannels::call(int peer, MessageType type, Bu
     for (auto& ch : list)
         if (!ch->broken()) pick = ch.get();
     if (!pick) return Result<Reply>(fail("rank ", peer, " has no working direct channel"));
-    std::unique_lock lk(pick->mu, std::defer_lock);
-    if (!lk.try_lock_until(Clock::now() + o.timeout))
+    if (!pick->mu.try_lock_until(Clock::now() + o.timeout))
         return Result<Reply>(
             fail("request to rank ", peer, ": timed out waiting for a direct channel"));
+    TimedMutexHold hold(pick->mu, std::adopt_lock);
     if (pick->broken()) return Result<Reply>(fail("rank ", peer, "'s direct channel broke"));
     return pick->call(type, body, o, cx);
 }

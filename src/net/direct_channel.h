@@ -17,6 +17,7 @@
 #include <optional>
 #include <vector>
 
+#include "base/thread_annotations.h"
 #include "net/communicator.h"
 #include "net/pending_requests.h"
 #include "net/socket.h"
@@ -33,6 +34,33 @@ struct DirectCallContext {
     TrafficCounters& traffic;
 };
 
+// std::timed_mutex with the capability attribute (base::Mutex has no timed lock): a kDirect
+// call waits for a busy channel up to its timeout.
+class CAPABILITY("mutex") TimedMutex {
+public:
+    void lock() ACQUIRE() { mu_.lock(); }
+    void unlock() RELEASE() { mu_.unlock(); }
+    bool try_lock() TRY_ACQUIRE(true) { return mu_.try_lock(); }
+    bool try_lock_until(std::chrono::steady_clock::time_point t) TRY_ACQUIRE(true) {
+        return mu_.try_lock_until(t);
+    }
+
+private:
+    std::timed_mutex mu_;
+};
+
+// Releases a TimedMutex the caller took (lock, try_lock or try_lock_until) at the end of scope.
+class SCOPED_CAPABILITY TimedMutexHold {
+public:
+    TimedMutexHold(TimedMutex& mu, std::adopt_lock_t) REQUIRES(mu) : mu_(mu) {}
+    ~TimedMutexHold() RELEASE() { mu_.unlock(); }
+    TimedMutexHold(const TimedMutexHold&) = delete;
+    TimedMutexHold& operator=(const TimedMutexHold&) = delete;
+
+private:
+    TimedMutex& mu_;
+};
+
 class DirectChannel {
 public:
     DirectChannel(int p, int fd) : peer(p), fd_(fd) {}
@@ -40,26 +68,28 @@ public:
     DirectChannel& operator=(const DirectChannel&) = delete;
 
     const int peer;
-    std::timed_mutex mu;  // held by the calling thread for a whole call
+    TimedMutex mu;  // held by the calling thread for a whole call
 
     bool broken() const { return broken_.load(); }
     // Marks it broken and shuts the socket down (a caller blocked in recv() returns).
     void breakOff();
     // Marks it broken and closes the socket once no call holds it.
-    void close();
+    void close() EXCLUDES(mu);
 
     // One request and its reply. The caller holds mu. A timeout before any byte of the reply
     // keeps the channel usable (the next call skips the late reply); any other failure breaks it.
     Result<Reply> call(MessageType type, Buffers body, const CallOptions& o,
-                       const DirectCallContext& cx);
+                       const DirectCallContext& cx) REQUIRES(mu);
 
 private:
     Status recvExact(void* data, size_t n, std::chrono::steady_clock::time_point deadline,
-                     size_t* got = nullptr);
+                     size_t* got = nullptr) REQUIRES(mu);
 
+    // Used by the call holding mu; shut down (not closed) by breakOff() from any thread; closed
+    // under mu by close().
     Fd fd_;
     std::atomic<bool> broken_{false};
-    long rcvTimeoutMs_ = -1;  // SO_RCVTIMEO currently set (guarded by mu)
+    long rcvTimeoutMs_ GUARDED_BY(mu) = -1;  // SO_RCVTIMEO currently set
 };
 
 // The channels to every peer, fixed after join().

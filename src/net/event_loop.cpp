@@ -10,6 +10,8 @@
 #include <cstring>
 #include <future>
 
+#include "base/errno_text.h"
+
 namespace vmdsm::net {
 
 using Clock = std::chrono::steady_clock;
@@ -17,7 +19,7 @@ using std::chrono::milliseconds;
 
 namespace {
 
-std::string errnoText(int e) { return std::strerror(e); }
+using base::errnoText;
 
 io_uring_sqe* getSqe(io_uring* ring) {
     io_uring_sqe* s = io_uring_get_sqe(ring);
@@ -122,7 +124,7 @@ void EventLoop::handOff(uint32_t conn) {
         return;
     }
     {
-        std::lock_guard lk(handoffMu_);
+        base::MutexLock lk(handoffMu_);
         handoff_.push_back(conn);
     }
     wake();
@@ -208,7 +210,7 @@ void EventLoop::run(Client& client) noexcept {
         {
             std::vector<uint32_t> list;
             {
-                std::lock_guard lk(handoffMu_);
+                base::MutexLock lk(handoffMu_);
                 list.swap(handoff_);
             }
             for (uint32_t i : list) client.onHandOff(i);

@@ -21,14 +21,14 @@
 #include <cstddef>
 #include <cstdint>
 #include <memory>
-#include <mutex>
 #include <span>
 #include <string>
 #include <thread>
 #include <vector>
 
+#include "base/thread_annotations.h"
 #include "net/net_log.h"
-#include "volume/result.h"
+#include "base/result.h"
 
 struct io_uring;
 
@@ -105,8 +105,8 @@ private:
     std::atomic<int64_t> wakeAtNs_{INT64_MAX};  // when the sleeping loop will look at deadlines
     std::thread thread_;
     std::atomic<std::thread::id> loopId_{};
-    std::mutex handoffMu_;
-    std::vector<uint32_t> handoff_;  // connections whose queue needs a loop send (guarded)
+    base::Mutex handoffMu_;
+    std::vector<uint32_t> handoff_ GUARDED_BY(handoffMu_);  // queues that need a loop send
     std::vector<uint32_t> toSend_;   // loop thread only: the same, found on the loop thread
 };
 

@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "base/errno_text.h"
 #include "net/bootstrap.h"
 #include "net/socket.h"
 
@@ -25,7 +26,7 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-std::string errnoText(int e) { return std::strerror(e); }
+using base::errnoText;
 
 // Concatenation through append (GCC 12 warns falsely on chains of operator+ at -O3).
 template <typename... Parts>

@@ -25,7 +25,7 @@
 #include <string>
 #include <vector>
 
-#include "volume/result.h"
+#include "base/result.h"
 
 namespace vmdsm::net {
 

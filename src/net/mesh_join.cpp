@@ -4,12 +4,11 @@
 #include <unistd.h>
 
 #include <algorithm>
-#include <condition_variable>
-#include <mutex>
 #include <optional>
 #include <string>
 #include <thread>
 
+#include "base/thread_annotations.h"
 #include "net/auth.h"
 
 namespace vmdsm::net {
@@ -21,23 +20,22 @@ namespace {
 
 // What the acceptor thread has accepted and authenticated so far (guarded by mu).
 struct AcceptedSet {
-    std::mutex mu;
-    std::condition_variable cv;
-    std::vector<Fd> mesh;                                   // by peer
-    std::vector<std::vector<std::pair<int, Fd>>> channels;  // by peer: (index, fd)
-    std::vector<std::optional<PeerEntry>> registered;       // rank 0: by peer
-    size_t accepted = 0;
-    size_t expected = SIZE_MAX;  // set once the peer table is known
-    size_t registrations = 0;
-    bool failed = false;
-    std::string error;
+    base::Mutex mu;
+    base::CondVar cv;
+    std::vector<Fd> mesh GUARDED_BY(mu);                                   // by peer
+    std::vector<std::vector<std::pair<int, Fd>>> channels GUARDED_BY(mu);  // by peer: (index, fd)
+    std::vector<std::optional<PeerEntry>> registered GUARDED_BY(mu);       // rank 0: by peer
+    size_t accepted GUARDED_BY(mu) = 0;
+    size_t expected GUARDED_BY(mu) = SIZE_MAX;  // set once the peer table is known
+    size_t registrations GUARDED_BY(mu) = 0;
+    bool failed GUARDED_BY(mu) = false;
+    std::string error GUARDED_BY(mu);
 };
 
 }  // namespace
 
 Result<JoinedMesh> joinMesh(const ClusterConfig& cfg, const CommunicatorOptions& opt,
-                            const NetLog& log, std::atomic<uint64_t>& authFailures,
-                            std::vector<int>& missingRanks) {
+                            const NetLog& log, std::atomic<uint64_t>& authFailures) {
     const int rank = cfg.rank, size = cfg.size;
     const auto deadline = Clock::now() + opt.joinTimeout;
     auto handshakeDeadline = [&] { return std::min(deadline, Clock::now() + opt.handshakeTimeout); };
@@ -74,19 +72,22 @@ Result<JoinedMesh> joinMesh(const ClusterConfig& cfg, const CommunicatorOptions&
 
     // Acceptor thread: every incoming connection, authenticated one at a time.
     AcceptedSet acc;
-    acc.mesh.resize(size_t(size));
-    acc.channels.resize(size_t(size));
-    acc.registered.resize(size_t(size));
+    {
+        base::MutexLock lk(acc.mu);
+        acc.mesh.resize(size_t(size));
+        acc.channels.resize(size_t(size));
+        acc.registered.resize(size_t(size));
+    }
     std::atomic<bool> acceptorQuit{false};
     std::thread acceptor([&] {
         pthread_setname_np(pthread_self(), "vmdsm-join");
         for (;;) {
             {
-                std::lock_guard lk(acc.mu);
+                base::MutexLock lk(acc.mu);
                 if (acc.accepted >= acc.expected || acc.failed) return;
             }
             if (acceptorQuit.load() || Clock::now() >= deadline) {
-                std::lock_guard lk(acc.mu);
+                base::MutexLock lk(acc.mu);
                 if (!acc.failed) {
                     acc.failed = true;
                     acc.error = "timed out waiting for peers to connect";
@@ -106,7 +107,7 @@ Result<JoinedMesh> joinMesh(const ClusterConfig& cfg, const CommunicatorOptions&
                 continue;
             }
             int from = hello->fromRank;
-            std::unique_lock lk(acc.mu);
+            base::MutexLock lk(acc.mu);
             if (hello->purpose == ConnectionPurpose::kMesh) {
                 if (from < rank || acc.mesh[size_t(from)]) {
                     log("refused a second or misdirected mesh connection from rank %d", from);
@@ -156,9 +157,10 @@ Result<JoinedMesh> joinMesh(const ClusterConfig& cfg, const CommunicatorOptions&
 
     std::vector<PeerEntry> entries(static_cast<size_t>(size));
     bool haveTable = false;  // entries filled (rank 0: registrations; others: the peer table)
-    // Under acc.mu: who has not connected yet, "rank 2 (at host:port)" each, and who has.
-    auto describeMissing = [&]() -> std::string {
-        missingRanks.clear();
+    // Under acc.mu: who has not connected yet and who has, "rank 1 at host:port" each (as far as
+    // this rank knows the address; else from the host file, "rank 2 (host:port in the host
+    // file)").
+    auto describeMissing = [&]() REQUIRES(acc.mu) -> std::string {
         std::string missing, connected;
         for (int p = 0; p < size; ++p) {
             if (p == rank) continue;
@@ -179,42 +181,54 @@ Result<JoinedMesh> joinMesh(const ClusterConfig& cfg, const CommunicatorOptions&
             } else if (haveTable) {
                 addr = HostPort{entries[size_t(p)].host, entries[size_t(p)].port}.toString();
             }
+            if (addr.empty() && size_t(p) < cfg.hostFile.size())
+                addr = "(" + cfg.hostFile[size_t(p)].toString() + " in the host file)";
+            else if (!addr.empty())
+                addr = "at " + addr;
             std::string& list = in ? connected : missing;
             list += (list.empty() ? "" : ", ") + std::string("rank ") + std::to_string(p) +
-                    (addr.empty() ? "" : " at " + addr);
-            if (!in) missingRanks.push_back(p);
+                    (addr.empty() ? "" : " " + addr);
         }
-        return "; not connected: " + (missing.empty() ? std::string("none") : missing) +
+        return "; never heard from " + (missing.empty() ? std::string("none") : missing) +
                "; connected: " + (connected.empty() ? std::string("none") : connected);
     };
     auto waitAcceptor = [&](auto pred) -> Status {
-        std::unique_lock lk(acc.mu);
-        if (!acc.cv.wait_until(lk, deadline, [&] { return acc.failed || pred(); }))
-            return fail("rank ", rank, ": timed out after ", opt.joinTimeout.count(),
-                        " ms waiting for the other ranks to connect", describeMissing());
-        if (acc.failed && !pred()) return fail("rank ", rank, ": ", acc.error, describeMissing());
+        base::MutexLock lk(acc.mu);
+        if (!acc.cv.wait_until(lk, deadline,
+                               [&]() REQUIRES(acc.mu) { return acc.failed || pred(); }))
+            return fail(ErrorCode::kTimeout, "rank ", rank, ": timed out after ",
+                        opt.joinTimeout.count(), " ms waiting for the other ranks to connect",
+                        describeMissing());
+        if (acc.failed && !pred())
+            return fail(ErrorCode::kTimeout, "rank ", rank, ": ", acc.error, describeMissing());
         return {};
     };
 
     HostPort coordinator;
     Fd meshTo0;
     if (rank == 0) {
-        if (Status s = waitAcceptor([&] { return acc.registrations == size_t(size - 1); }); !s)
+        if (Status s = waitAcceptor([&]() REQUIRES(acc.mu) {
+                return acc.registrations == size_t(size - 1);
+            });
+            !s)
             return s.error();
         entries[0] = self;
-        for (int p = 1; p < size; ++p) entries[size_t(p)] = *acc.registered[size_t(p)];
+        {
+            base::MutexLock lk(acc.mu);
+            for (int p = 1; p < size; ++p) entries[size_t(p)] = *acc.registered[size_t(p)];
+        }
         haveTable = true;
         std::vector<std::byte> tableBody = encodePeerTable(entries);
         size_t expected = size_t(size - 1);
         for (int p = 1; p < size; ++p) expected += entries[size_t(p)].channels;
         {
-            std::lock_guard lk(acc.mu);
+            base::MutexLock lk(acc.mu);
             acc.expected = expected;
         }
         for (int p = 1; p < size; ++p) {
             MessageHeader h;
             h.type = wire_type::kPeerTable;
-            std::unique_lock lk(acc.mu);
+            base::MutexLock lk(acc.mu);
             int fd = acc.mesh[size_t(p)].get();
             lk.unlock();
             if (Status s = writeFrame(fd, h, tableBody, deadline); !s)
@@ -225,7 +239,7 @@ Result<JoinedMesh> joinMesh(const ClusterConfig& cfg, const CommunicatorOptions&
         Status last = fail("no attempt");
         for (int attempt = 0;; ++attempt) {
             if (Clock::now() >= deadline)
-                return fail("rank ", rank, ": could not join rank 0 within ",
+                return fail(ErrorCode::kNotFound, "rank ", rank, ": could not join rank 0 within ",
                             opt.joinTimeout.count(), " ms: ", last.message());
             if (!cfg.rendezvousFile.empty() && !cfg.coordinator) {
                 auto left = std::chrono::duration_cast<milliseconds>(deadline - Clock::now());
@@ -246,16 +260,15 @@ Result<JoinedMesh> joinMesh(const ClusterConfig& cfg, const CommunicatorOptions&
                 hello.toRank = 0;
                 hello.purpose = ConnectionPurpose::kMesh;
                 hello.nonce = randomNonce();
-                bool mismatch = false;
-                last = connectHandshake(fd->get(), secret, hello, handshakeDeadline(), &mismatch);
+                last = connectHandshake(fd->get(), secret, hello, handshakeDeadline());
                 if (last) {
                     meshTo0 = std::move(*fd);
                     break;
                 }
                 // Different secrets will not agree by retrying: say so now.
-                if (mismatch)
-                    return fail("rank ", rank, ": rank 0 at ", coordinator.toString(), ": ",
-                                last.message());
+                if (last.code() == ErrorCode::kAuth)
+                    return prefixed(last.error(), "rank ", rank, ": rank 0 at ",
+                                    coordinator.toString(), ": ");
             } else {
                 last = fd.error();
             }
@@ -280,7 +293,7 @@ Result<JoinedMesh> joinMesh(const ClusterConfig& cfg, const CommunicatorOptions&
         size_t expected = size_t(size - 1 - rank);
         for (int p = 0; p < size; ++p)
             if (p != rank) expected += entries[size_t(p)].channels;
-        std::lock_guard lk(acc.mu);
+        base::MutexLock lk(acc.mu);
         acc.expected = expected;
         haveTable = true;
         acc.cv.notify_all();
@@ -302,8 +315,8 @@ Result<JoinedMesh> joinMesh(const ClusterConfig& cfg, const CommunicatorOptions&
         hello.channelIndex = uint8_t(index);
         hello.nonce = randomNonce();
         if (Status s = connectHandshake(fd->get(), secret, hello, handshakeDeadline()); !s)
-            return fail("rank ", rank, " to rank ", p, " at ", addressOf(p).toString(), ": ",
-                        s.message());
+            return prefixed(s.error(), "rank ", rank, " to rank ", p, " at ",
+                            addressOf(p).toString(), ": ");
         return fd;
     };
 
@@ -324,7 +337,8 @@ Result<JoinedMesh> joinMesh(const ClusterConfig& cfg, const CommunicatorOptions&
             channelOut[size_t(p)].push_back(std::move(*fd));
         }
     }
-    if (Status s = waitAcceptor([&] { return acc.accepted >= acc.expected; }); !s)
+    if (Status s = waitAcceptor([&]() REQUIRES(acc.mu) { return acc.accepted >= acc.expected; });
+        !s)
         return s.error();
     acceptorQuit = true;
     acceptor.join();
@@ -333,10 +347,13 @@ Result<JoinedMesh> joinMesh(const ClusterConfig& cfg, const CommunicatorOptions&
     JoinedMesh out;
     out.mesh.resize(size_t(size));
     out.channelsIn.resize(size_t(size));
+    base::MutexLock lk(acc.mu);  // the acceptor has ended; this only satisfies the analysis
     for (int p = 0; p < size; ++p) {
         if (p != rank)
-            out.mesh[size_t(p)] = p < rank ? std::move(meshOut[size_t(p)]) : std::move(acc.mesh[size_t(p)]);
-        for (auto& [index, fd] : acc.channels[size_t(p)]) out.channelsIn[size_t(p)].push_back(std::move(fd));
+            out.mesh[size_t(p)] =
+                p < rank ? std::move(meshOut[size_t(p)]) : std::move(acc.mesh[size_t(p)]);
+        for (auto& [index, fd] : acc.channels[size_t(p)])
+            out.channelsIn[size_t(p)].push_back(std::move(fd));
     }
     out.channelsOut = std::move(channelOut);
     return out;

@@ -25,7 +25,7 @@
 #include "net/communicator.h"
 #include "net/net_log.h"
 #include "net/socket.h"
-#include "volume/result.h"
+#include "base/result.h"
 
 namespace vmdsm::net {
 
@@ -36,11 +36,10 @@ struct JoinedMesh {
 };
 
 // cfg and opt were validated by the caller (rank in range, size > 1, secret long enough).
-// authFailures counts refused handshakes. A join that times out waiting for peers names them:
-// "…; not connected: rank 2; connected: rank 1 at host:port" and leaves their ranks in
-// `missing` (empty otherwise).
+// authFailures counts refused handshakes. Errors by code (communicator.h, join()): kTimeout
+// when the join timed out waiting for peers, kAuth when rank 0 holds a different secret,
+// kNotFound when rank 0 could not be reached; anything else has the code of its cause or none.
 Result<JoinedMesh> joinMesh(const ClusterConfig& cfg, const CommunicatorOptions& opt,
-                            const NetLog& log, std::atomic<uint64_t>& authFailures,
-                            std::vector<int>& missing);
+                            const NetLog& log, std::atomic<uint64_t>& authFailures);
 
 }  // namespace vmdsm::net

@@ -76,13 +76,13 @@ void RequestCounters::succeeded(uint16_t slot, Clock::time_point start) {
 // ---- the table ----
 
 void PendingRequests::add(const StatePtr& s) {
-    std::lock_guard lk(mu_);
+    base::MutexLock lk(mu_);
     s->deadlineIt = deadlines_.emplace(s->deadline, s->id);
     pending_.emplace(s->id, s);
 }
 
 bool PendingRequests::remove(uint64_t id) {
-    std::lock_guard lk(mu_);
+    base::MutexLock lk(mu_);
     auto it = pending_.find(id);
     if (it == pending_.end()) return false;
     deadlines_.erase(it->second->deadlineIt);
@@ -91,7 +91,7 @@ bool PendingRequests::remove(uint64_t id) {
 }
 
 PendingRequests::StatePtr PendingRequests::take(uint64_t id, int peer) {
-    std::lock_guard lk(mu_);
+    base::MutexLock lk(mu_);
     auto it = pending_.find(id);
     if (it == pending_.end() || it->second->peer != peer) return nullptr;
     auto s = std::move(it->second);
@@ -102,7 +102,7 @@ PendingRequests::StatePtr PendingRequests::take(uint64_t id, int peer) {
 
 PendingRequests::BodyClaim PendingRequests::claimBody(uint64_t id, int peer, uint32_t length,
                                                       uint32_t conn, StatePtr& out) {
-    std::lock_guard lk(mu_);
+    base::MutexLock lk(mu_);
     auto it = pending_.find(id);
     if (it == pending_.end() || it->second->peer != peer) return BodyClaim::kNone;
     if (!it->second->into) return BodyClaim::kStaged;
@@ -118,7 +118,7 @@ PendingRequests::BodyClaim PendingRequests::claimBody(uint64_t id, int peer, uin
 
 std::vector<PendingRequests::StatePtr> PendingRequests::takePeer(int peer) {
     std::vector<StatePtr> taken;
-    std::lock_guard lk(mu_);
+    base::MutexLock lk(mu_);
     for (auto it = pending_.begin(); it != pending_.end();) {
         auto& s = it->second;
         if (s->peer == peer && s->receivingOn == kNoConnection) {
@@ -134,7 +134,7 @@ std::vector<PendingRequests::StatePtr> PendingRequests::takePeer(int peer) {
 
 std::vector<PendingRequests::StatePtr> PendingRequests::takeExpired(Clock::time_point now) {
     std::vector<StatePtr> expired;
-    std::lock_guard lk(mu_);
+    base::MutexLock lk(mu_);
     while (!deadlines_.empty() && deadlines_.begin()->first <= now) {
         uint64_t id = deadlines_.begin()->second;
         deadlines_.erase(deadlines_.begin());
@@ -148,7 +148,7 @@ std::vector<PendingRequests::StatePtr> PendingRequests::takeExpired(Clock::time_
 
 std::vector<PendingRequests::StatePtr> PendingRequests::takeAllNotReceiving() {
     std::vector<StatePtr> all;
-    std::lock_guard lk(mu_);
+    base::MutexLock lk(mu_);
     for (auto it = pending_.begin(); it != pending_.end();) {
         if (it->second->receivingOn != kNoConnection) {
             ++it;
@@ -163,7 +163,7 @@ std::vector<PendingRequests::StatePtr> PendingRequests::takeAllNotReceiving() {
 
 std::vector<PendingRequests::StatePtr> PendingRequests::takeAll() {
     std::vector<StatePtr> rest;
-    std::lock_guard lk(mu_);
+    base::MutexLock lk(mu_);
     for (auto& [id, s] : pending_) rest.push_back(s);
     pending_.clear();
     deadlines_.clear();
@@ -171,7 +171,7 @@ std::vector<PendingRequests::StatePtr> PendingRequests::takeAll() {
 }
 
 std::optional<Clock::time_point> PendingRequests::nextDeadline() const {
-    std::lock_guard lk(mu_);
+    base::MutexLock lk(mu_);
     if (deadlines_.empty()) return std::nullopt;
     return deadlines_.begin()->first;
 }

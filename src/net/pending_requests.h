@@ -19,11 +19,11 @@
 #include <cstdint>
 #include <map>
 #include <memory>
-#include <mutex>
 #include <optional>
 #include <unordered_map>
 #include <vector>
 
+#include "base/thread_annotations.h"
 #include "net/communicator.h"
 #include "net/net_log.h"
 #include "net/stats.h"
@@ -109,9 +109,9 @@ private:
     const NetLog& log_;
     RequestCounters counters_;
     std::atomic<uint64_t> nextId_{1};
-    mutable std::mutex mu_;
-    std::unordered_map<uint64_t, StatePtr> pending_;
-    std::multimap<std::chrono::steady_clock::time_point, uint64_t> deadlines_;
+    mutable base::Mutex mu_;
+    std::unordered_map<uint64_t, StatePtr> pending_ GUARDED_BY(mu_);
+    std::multimap<std::chrono::steady_clock::time_point, uint64_t> deadlines_ GUARDED_BY(mu_);
 };
 
 }  // namespace vmdsm::net

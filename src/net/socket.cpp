@@ -14,11 +14,13 @@
 #include <cstring>
 #include <string>
 
+#include "base/errno_text.h"
+
 namespace vmdsm::net {
 
 namespace {
 
-std::string errnoText(int e) { return std::strerror(e); }
+using base::errnoText;
 
 struct ResolvedAddress {
     sockaddr_storage addr{};

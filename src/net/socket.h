@@ -14,7 +14,7 @@
 
 #include "net/bootstrap.h"
 #include "net/wire.h"
-#include "volume/result.h"
+#include "base/result.h"
 
 namespace vmdsm::net {
 

@@ -30,7 +30,7 @@
 #include <string_view>
 #include <vector>
 
-#include "volume/result.h"
+#include "base/result.h"
 
 namespace vmdsm::net {
 

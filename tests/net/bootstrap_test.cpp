@@ -189,6 +189,8 @@ TEST(Bootstrap, HostFile) {
     EXPECT_EQ(c->listen.port, 7001);
     EXPECT_EQ(c->coordinator->port, 7000);
     EXPECT_EQ(c->source, "hostfile");
+    ASSERT_EQ(c->hostFile.size(), 3u);  // for naming a rank that never joins
+    EXPECT_EQ(c->hostFile[2].port, 7002);
     // The rank may come from mpirun instead of --rank.
     o.rank.reset();
     auto m = resolveCluster(o, envOf({{"OMPI_COMM_WORLD_RANK", "2"}, {"OMPI_COMM_WORLD_SIZE", "3"}}));
@@ -324,6 +326,7 @@ TEST(Auth, HandshakeFailsWithADifferentSecretOrWrongTarget) {
         acceptor.join();
         EXPECT_FALSE(s);
         EXPECT_NE(s.message().find("secret"), std::string::npos) << s.message();
+        EXPECT_EQ(s.code(), ErrorCode::kAuth) << s.message();
         EXPECT_FALSE(accepted);
     }
     {
@@ -337,6 +340,7 @@ TEST(Auth, HandshakeFailsWithADifferentSecretOrWrongTarget) {
         Status s = connectHandshake(sp.a.get(), secret, helloFor(2, 0, 3), deadline);
         acceptor.join();
         EXPECT_FALSE(s);
+        EXPECT_NE(s.code(), ErrorCode::kAuth) << s.message();  // a refusal, not a wrong secret
         ASSERT_FALSE(accepted);
         EXPECT_NE(accepted.message().find("does not fit"), std::string::npos);
     }

@@ -807,7 +807,42 @@ TEST(Communicator, WrongSecretCannotJoin) {
     EXPECT_FALSE(j0);
     ASSERT_FALSE(j1);
     EXPECT_NE(j1.message().find("secret"), std::string::npos) << j1.message();
+    EXPECT_EQ(j1.code(), ErrorCode::kAuth) << j1.message();
     EXPECT_LT(Clock::now() - t, 5000ms);
+}
+
+// Rank 2 of three never starts: rank 0's join times out (kTimeout) and names whom it never
+// heard from, by its host-file address, and who did connect.
+TEST(Communicator, JoinThatTimesOutNamesTheMissingRanks) {
+    SKIP_WITHOUT_IO_URING();
+    auto listener = listenOn(HostPort{"127.0.0.1", 0});
+    ASSERT_TRUE(listener);
+    auto addr = *localAddress(listener->get());
+    CommunicatorOptions o;
+    o.joinTimeout = 1000ms;
+    o.log = [](std::string_view) {};
+    Communicator r0(o), r1(o);
+    ClusterConfig c0, c1;
+    c0.size = c1.size = 3;
+    c0.rank = 0;
+    c1.rank = 1;
+    c0.secret = c1.secret = kSecret;
+    c0.listenFd = listener->release();
+    c0.hostFile = {addr, HostPort{"127.0.0.1", 1}, HostPort{"127.0.0.1", 9}};
+    c1.coordinator = addr;
+    Status j1;
+    std::thread t1([&] { j1 = r1.join(c1); });
+    Status j0 = r0.join(c0);
+    t1.join();
+    ASSERT_FALSE(j0);
+    EXPECT_EQ(j0.code(), ErrorCode::kTimeout) << j0.message();
+    EXPECT_NE(j0.message().find("never heard from rank 2 (127.0.0.1:9 in the host file)"),
+              std::string::npos)
+        << j0.message();
+    EXPECT_NE(j0.message().find("; connected: rank 1 at 127.0.0.1:"), std::string::npos)
+        << j0.message();
+    EXPECT_FALSE(j1);  // it never got the peer table
+    EXPECT_NE(j1.code(), ErrorCode::kTimeout) << j1.message();
 }
 
 // A rank that dies without a word (its process exits): the others learn it from the closed

@@ -19,7 +19,7 @@
 
 #include "net/event_loop.h"
 #include "net/socket.h"
-#include "volume/result.h"
+#include "base/result.h"
 
 extern char** environ;
 
