@@ -5,6 +5,7 @@ set -euo pipefail
 
 PACKAGES=(
   build-essential cmake ninja-build pkg-config git
+  clang                 # the -Wthread-safety build of the annotated libraries in .ci/run
   liburing-dev          # io_uring (message layer, brick reads)
   libglm-dev            # vector maths
   libopenimageio-dev    # PNG / EXR output
