@@ -8,6 +8,8 @@
 #include <glm/geometric.hpp>
 #include <nlohmann/json.hpp>
 
+#include "render/view_json.h"
+
 namespace vmdsm::cluster {
 
 namespace {
@@ -32,7 +34,7 @@ Session builtinFig9(const SessionVolume& v) {
     const Vec3 centre = (lo + hi) * 0.5;
     const Vec3 ext = hi - lo;
     const double radius = 0.5 * std::sqrt(ext.x * ext.x + ext.y * ext.y + ext.z * ext.z);
-    const double fov = 40.0;
+    const double fov = render::kDefaultFovY;
     const double dist0 = radius / std::sin(fov * 0.5 * kPi / 180.0) * 1.02;
     const double range = v.valueMax - v.valueMin;
     auto iso = [&](double frac) {
@@ -79,41 +81,15 @@ Session builtinFig9(const SessionVolume& v) {
 
 namespace {
 
-Result<Vec3> readVec(const nlohmann::json& j, const std::string& where) {
-    if (!j.is_array() || j.size() != 3) return fail(where, ": expected an array of 3 numbers");
-    Vec3 out(0.0);
-    for (int i = 0; i < 3; ++i) {
-        if (!j[size_t(i)].is_number()) return fail(where, "[", i, "]: expected a number");
-        out[i] = j[size_t(i)].get<double>();
-        if (!std::isfinite(out[i])) return fail(where, "[", i, "]: not finite");
-    }
-    return out;
-}
-
 Status readFrame(const nlohmann::json& j, const std::string& where, SessionFrame& f, bool first) {
     if (!j.is_object()) return fail(where, ": expected a JSON object");
     if (auto it = j.find("camera"); it != j.end()) {
-        const auto& c = *it;
-        if (!c.is_object()) return fail(where, ": camera: expected an object");
-        for (auto [key, field] : {std::pair{"eye", &f.camera.eye}, {"target", &f.camera.target},
-                                  {"up", &f.camera.up}}) {
-            if (auto k = c.find(key); k != c.end()) {
-                auto v = readVec(*k, where + ": camera." + key);
-                if (!v) return v.error();
-                *field = *v;
-            } else if (first && std::string(key) != "up") {
-                return fail(where, ": camera.", key, ": missing");
-            }
-        }
-        for (const char* key : {"fovy", "fov"}) {
-            if (auto k = c.find(key); k != c.end()) {
-                if (!k->is_number()) return fail(where, ": camera.", key, ": expected a number");
-                f.camera.fovDeg = k->get<double>();
-                if (!(f.camera.fovDeg > 0 && f.camera.fovDeg < 180))
-                    return fail(where, ": camera.", key, ": must be in (0, 180) degrees");
-            }
-        }
-        f.camera.projection = render::Projection::kPerspective;
+        // The scene files' and the viewer's codec (render/view_json.h); what it does not know
+        // is ignored, as everywhere in a recording.
+        render::CameraRules rules;
+        rules.requireLookAt = first;
+        rules.rejectUnknownKeys = false;
+        VMDSM_TRY(render::readCamera(*it, where + ": camera", rules, f.camera));
     } else if (first) {
         return fail(where, ": camera: missing");
     }
@@ -192,13 +168,8 @@ Result<Session> resolveSession(const std::string& spec, const SessionVolume& v) 
 }
 
 nlohmann::json frameToJson(const SessionFrame& f) {
-    auto vec = [](const Vec3& v) { return nlohmann::json::array({v.x, v.y, v.z}); };
     nlohmann::json j = {{"frame", f.index},
-                        {"camera",
-                         {{"eye", vec(f.camera.eye)},
-                          {"target", vec(f.camera.target)},
-                          {"up", vec(f.camera.up)},
-                          {"fovy", f.camera.fovDeg}}},
+                        {"camera", render::cameraToJson(f.camera)},
                         {"isovalue", f.isovalue}};
     if (f.timestep >= 0) j["timestep"] = f.timestep;  // none: the run's
     return j;

@@ -4,7 +4,9 @@
 // File format (docs/sessions.md): JSON lines, one frame per line,
 //   {"camera": {"eye": [x,y,z], "target": [x,y,z], "up": [x,y,z], "fovy": 40},
 //    "isovalue": 128, "timestep": 270}
-// or one JSON document: an array of such objects, or {"frames": [ ... ]}. The camera is in world
+// or one JSON document: an array of such objects, or {"frames": [ ... ]}. The camera is read and
+// written by the codec scene files and the viewer share (render/view_json.h: "fovy", default 40;
+// the old "fov" is read too), so a frame's camera pasted into a scene file works. It is in world
 // space (voxel (x, y, z) at (x·sx, y·sy, z·sz)), as in the viewer's ViewState; other keys of a
 // viewer's recording ("mode", "effects", "width", "seq", "t", …) are accepted and ignored, so the
 // viewer's recordings replay as they are. A missing "timestep" keeps the previous frame's (the

@@ -9,6 +9,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include "render/view_json.h"
+
 namespace vmdsm::render {
 
 namespace {
@@ -124,21 +126,13 @@ Status parseInto(const json& j, Scene& s) {
         return fail("isovalue: missing (give \"isovalue\" or \"surfaces\")");
 
     if (j.contains("camera")) {
-        const json& c = j["camera"];
-        VMDSM_TRY(r.keys(c, "camera", {"projection", "eye", "target", "up", "fov", "height"}));
-        std::string proj = "perspective";
-        VMDSM_TRY(r.string(c, "projection", "camera", proj));
-        if (proj == "perspective") f.camera.projection = Projection::kPerspective;
-        else if (proj == "orthographic") f.camera.projection = Projection::kOrthographic;
-        else
-            return fail("camera.projection: unknown projection \"", proj,
-                        "\" (known: perspective, orthographic)");
-        VMDSM_TRY(r.vec3(c, "eye", "camera", f.camera.eye, &s.hasEye));
-        VMDSM_TRY(r.vec3(c, "target", "camera", f.camera.target, &s.hasTarget));
-        VMDSM_TRY(r.vec3(c, "up", "camera", f.camera.up, &s.hasUp));
-        VMDSM_TRY(r.number(c, "fov", "camera", f.camera.fovDeg));
-        if (c.contains("height")) s.hasHeight = true;
-        VMDSM_TRY(r.number(c, "height", "camera", f.camera.height));
+        // The codec the session files and the viewer use too (view_json.h).
+        CameraGiven given;
+        VMDSM_TRY(readCamera(j["camera"], "camera", CameraRules{}, f.camera, &given));
+        s.hasEye = given.eye;
+        s.hasTarget = given.target;
+        s.hasUp = given.up;
+        s.hasHeight = given.height;
     }
     if (j.contains("image")) {
         const json& im = j["image"];
@@ -180,22 +174,9 @@ Status parseInto(const json& j, Scene& s) {
     VMDSM_TRY(r.number(j, "diffuse", "", f.diffuse));
     f.effects = effect::kNone;
     if (j.contains("effects")) {
-        const json& a = j["effects"];
-        if (!a.is_array()) return fail("effects: must be an array of effect names");
-        for (size_t i = 0; i < a.size(); ++i) {
-            const std::string w = "effects[" + std::to_string(i) + "]";
-            if (!a[i].is_string()) return fail(w, ": must be a string");
-            const std::string e = a[i].get<std::string>();
-            if (e == "lambertian") continue;
-            if (e == "phong") f.effects |= effect::kPhong;
-            else if (e == "shadows") f.effects |= effect::kShadows;
-            else if (e == "depth_cue") f.effects |= effect::kDepthCue;
-            else if (e == "mip")
-                return fail(w, ": \"mip\" is a mode, not an effect (set \"mode\": \"mip\")");
-            else
-                return fail(w, ": unknown effect \"", e,
-                            "\" (known: lambertian, phong, shadows, depth_cue)");
-        }
+        auto e = readEffects(j["effects"], "effects");
+        if (!e) return e.error();
+        f.effects = *e;
     }
     if (j.contains("phong")) {
         const json& p = j["phong"];
@@ -268,13 +249,14 @@ unknown key, a wrong type or a bad value is an error naming the file and the fie
   mode         "isosurface" (default) or "mip" (maximum intensity projection)
   isovalue     one number, or "surfaces": [{"isovalue": 40, "color": [r, g, b]}, ...] (up to 8);
                each must lie in the dataset's value range (vmdsm info)
-  camera       {"projection": "perspective"|"orthographic", "eye", "target", "up", "fov" (degrees,
-               40), "height" (orthographic)}; missing eye/target/up: framing the volume, +z up
+  camera       {"projection": "perspective"|"orthographic", "eye", "target", "up", "fovy" (vertical,
+               degrees, 40), "height" (orthographic)}; missing eye/target/up: framing the volume,
+               +z up. The camera of a session file or of the viewer works as it is
   image        {"width": 512, "height": 512, "tile": 16}
   lights       [{"type": "directional", "direction": [x, y, z]} or {"type": "point", "position":
                [x, y, z]}, optional "color", "intensity"]; none: a headlight
-  effects      any of ["lambertian" (always on), "phong", "shadows", "depth_cue"]; one not listed
-               costs nothing (zero shadow rays without "shadows")
+  effects      any of ["lambertian" (always on), "phong", "shadows", "depth_cue"], or the viewer's
+               {"phong": true, ...}; one not listed costs nothing (no shadow rays without "shadows")
   phong        {"specular": 0.4, "shininess": 32}
   depth_cue    {"start", "end" (world distances), "strength": 0.75, "color" (the background)}
   mip          {"window": [lo, hi] (the data range), "color"}

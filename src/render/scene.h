@@ -2,8 +2,9 @@
 // isosurfaces and their colours (or MIP), camera, image, lights, effects, method, view.
 //
 // Parsing is strict: an unknown key anywhere, a value of the wrong type, an unknown effect, mode,
-// method or view is an error naming the file and the field ("scene.json: camera.fovy: unknown
-// field (known: projection, eye, target, up, fov, height)"). Geometry and ranges are checked by
+// method or view is an error naming the file and the field ("scene.json: camera: unknown field
+// \"fvoy\" (known: eye, target, up, ...)"). The camera and the effects are read by the codec the
+// session files and the viewer share (render/view_json.h). Geometry and ranges are checked by
 // FrameContext::create (degenerate camera) and bindScene (isovalues against the data range), with
 // the same naming.
 //

@@ -61,7 +61,7 @@ ViewState defaultView(const DataInfo& info, const Histogram& h, uint32_t width, 
     for (int a = 0; a < 3; ++a) ext[a] = double(std::max<uint64_t>(info.dims[a], 2) - 1) * info.spacing[a];
     const Vec3 c{ext[0] / 2, ext[1] / 2, ext[2] / 2};
     const double radius = 0.5 * std::sqrt(ext[0] * ext[0] + ext[1] * ext[1] + ext[2] * ext[2]);
-    v.camera.fovY = 35.0;
+    v.camera.fovY = render::kDefaultFovY;
     const double dist = radius / std::sin(v.camera.fovY * M_PI / 360.0) * 1.05;
     // Three-quarter view from above, with +z up (the usual convention for scanned volumes).
     Vec3 dir{0.62, -0.70, 0.36};

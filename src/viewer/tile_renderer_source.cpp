@@ -104,9 +104,7 @@ render::FrameSpec TileRendererSource::fromView(const ViewState& v) {
     s.ambient = 0.14;
     s.diffuse = 0.86;
     s.effects = render::effect::kNone;
-    if (v.effects.highlights) s.effects |= render::effect::kPhong;
-    if (v.effects.shadows) s.effects |= render::effect::kShadows;
-    if (v.effects.depthCue) s.effects |= render::effect::kDepthCue;
+    s.effects |= toEffectMask(v.effects);
     s.background = render::Vec3(0.035, 0.04, 0.052);
     s.mip.color = render::Vec3(1.0, 0.93, 0.82);
     switch (v.diagnostic) {

@@ -21,24 +21,6 @@ Result<double> number(const nlohmann::json& j, const std::string& field) {
     return v;
 }
 
-Result<Vec3> vec3(const nlohmann::json& j, const std::string& field, double maxAbs) {
-    if (!j.is_array() || j.size() != 3) return fail(field, ": expected an array of 3 numbers");
-    Vec3 v{};
-    for (size_t i = 0; i < 3; ++i) {
-        auto c = number(j[i], field + "[" + std::to_string(i) + "]");
-        if (!c) return c.error();
-        if (std::fabs(*c) > maxAbs)
-            return fail(field, "[", i, "]: ", *c, " is outside [-", maxAbs, ", ", maxAbs, "]");
-        v[i] = *c;
-    }
-    return v;
-}
-
-Result<bool> boolean(const nlohmann::json& j, const std::string& field) {
-    if (!j.is_boolean()) return fail(field, ": expected true or false");
-    return j.get<bool>();
-}
-
 Result<std::string> string(const nlohmann::json& j, const std::string& field) {
     if (!j.is_string()) return fail(field, ": expected a string");
     return j.get<std::string>();
@@ -99,12 +81,22 @@ std::string_view diagnosticName(DiagnosticView d) {
     return "off";
 }
 
-nlohmann::json toJson(const Camera& c) {
-    return {{"eye", c.eye}, {"target", c.target}, {"up", c.up}, {"fovy", c.fovY}};
+render::CameraSpec toCameraSpec(const Camera& c) {
+    render::CameraSpec s;
+    s.eye = render::Vec3(c.eye[0], c.eye[1], c.eye[2]);
+    s.target = render::Vec3(c.target[0], c.target[1], c.target[2]);
+    s.up = render::Vec3(c.up[0], c.up[1], c.up[2]);
+    s.fovDeg = c.fovY;
+    return s;
 }
-nlohmann::json toJson(const Effects& e) {
-    return {{"shadows", e.shadows}, {"highlights", e.highlights}, {"depthCue", e.depthCue}};
+render::Effects toEffectMask(const Effects& e) {
+    return (e.highlights ? render::effect::kPhong : 0) |
+           (e.shadows ? render::effect::kShadows : 0) |
+           (e.depthCue ? render::effect::kDepthCue : 0);
 }
+
+nlohmann::json toJson(const Camera& c) { return render::cameraToJson(toCameraSpec(c)); }
+nlohmann::json toJson(const Effects& e) { return render::effectsToJson(toEffectMask(e)); }
 nlohmann::json toJson(const ViewState& v) {
     return {{"camera", toJson(v.camera)},
             {"isovalue", v.isovalue},
@@ -139,23 +131,21 @@ Status validateCamera(const Camera& c, const ViewLimits& limits) {
 }
 
 Result<Camera> parseCamera(const nlohmann::json& j, const ViewLimits& limits) {
-    if (!j.is_object()) return fail("camera: expected an object");
-    VMDSM_TRY(onlyKnownKeys(j, {"eye", "target", "up", "fovy"}, {}, "camera"));
+    // The codec of scene and session files (every field required; no orthographic view here).
+    render::CameraRules rules;
+    rules.requireAll = true;
+    rules.allowProjection = false;
+    render::CameraSpec s;
+    VMDSM_TRY(render::readCamera(j, "camera", rules, s));
     Camera c;
-    const char* names[] = {"eye", "target", "up"};
-    Vec3* dst[] = {&c.eye, &c.target, &c.up};
-    for (int i = 0; i < 3; ++i) {
-        const auto* f = field(j, names[i]);
-        if (!f) return fail("camera.", names[i], ": missing");
-        auto v = vec3(*f, std::string("camera.") + names[i], limits.maxCoordinate);
-        if (!v) return v.error();
-        *dst[i] = *v;
-    }
-    const auto* fov = field(j, "fovy");
-    if (!fov) return fail("camera.fovy: missing");
-    auto f = number(*fov, "camera.fovy");
-    if (!f) return f.error();
-    c.fovY = *f;
+    c.eye = {s.eye.x, s.eye.y, s.eye.z};
+    c.target = {s.target.x, s.target.y, s.target.z};
+    c.up = {s.up.x, s.up.y, s.up.z};
+    c.fovY = s.fovDeg;
+    for (double x : c.up)
+        if (std::fabs(x) > limits.maxCoordinate)
+            return fail("camera.up: ", x, " is outside [-", limits.maxCoordinate, ", ",
+                        limits.maxCoordinate, "]");
     VMDSM_TRY(validateCamera(c, limits));
     return c;
 }
@@ -195,18 +185,11 @@ Result<ViewState> parseViewState(const nlohmann::json& j, const ViewLimits& limi
     else if (*mode == "mip") v.mode = RenderMode::kMip;
     else return fail("mode: expected \"iso\" or \"mip\"");
 
-    const auto& fx = j["effects"];
-    if (!fx.is_object()) return fail("effects: expected an object");
-    VMDSM_TRY(onlyKnownKeys(fx, {"shadows", "highlights", "depthCue"}, {}, "effects"));
-    bool* flags[] = {&v.effects.shadows, &v.effects.highlights, &v.effects.depthCue};
-    const char* fxNames[] = {"shadows", "highlights", "depthCue"};
-    for (int i = 0; i < 3; ++i) {
-        const auto* f = field(fx, fxNames[i]);
-        if (!f) return fail("effects.", fxNames[i], ": missing");
-        auto b = boolean(*f, std::string("effects.") + fxNames[i]);
-        if (!b) return b.error();
-        *flags[i] = *b;
-    }
+    auto fx = render::readEffects(j["effects"], "effects", /*requireAll=*/true);
+    if (!fx) return fx.error();
+    v.effects.shadows = (*fx & render::effect::kShadows) != 0;
+    v.effects.highlights = (*fx & render::effect::kPhong) != 0;
+    v.effects.depthCue = (*fx & render::effect::kDepthCue) != 0;
 
     auto diag = string(j["diagnostic"], "diagnostic");
     if (!diag) return diag.error();

@@ -20,6 +20,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "render/view_json.h"
 #include "volume/result.h"
 
 namespace vmdsm::viewer {
@@ -32,8 +33,8 @@ enum class DiagnosticView : uint8_t { kOff, kTiles, kBricks };
 
 struct Effects {
     bool shadows = false;     // hard shadows from the key light
-    bool highlights = false;  // Phong (Blinn) specular highlights
-    bool depthCue = false;    // fade to the background with distance
+    bool highlights = false;  // Phong (Blinn) specular highlights: JSON "phong"
+    bool depthCue = false;    // fade to the background with distance: JSON "depth_cue"
     bool operator==(const Effects&) const = default;
 };
 
@@ -41,7 +42,7 @@ struct Camera {
     Vec3 eye{0, 0, 1};
     Vec3 target{0, 0, 0};
     Vec3 up{0, 1, 0};
-    double fovY = 35.0;  // vertical field of view, degrees
+    double fovY = render::kDefaultFovY;  // vertical field of view, degrees
     bool operator==(const Camera&) const = default;
 };
 
@@ -78,9 +79,13 @@ std::string_view modeName(RenderMode m);
 std::string_view diagnosticName(DiagnosticView d);
 
 // JSON form: {"camera": {"eye": [x,y,z], "target": [..], "up": [..], "fovy": deg},
-//  "isovalue": v, "timestep": t, "mode": "iso"|"mip", "effects": {"shadows": b, "highlights": b,
-//  "depthCue": b}, "diagnostic": "off"|"tiles"|"bricks", "width": w, "height": h}
-// (scale is server-side and not part of it).
+//  "isovalue": v, "timestep": t, "mode": "iso"|"mip", "effects": {"shadows": b, "phong": b,
+//  "depth_cue": b}, "diagnostic": "off"|"tiles"|"bricks", "width": w, "height": h}
+// (scale is server-side and not part of it). The camera and the effects are the codec's that
+// scene and session files share (render/view_json.h), which also reads the effects' old
+// spellings "highlights" and "depthCue".
+render::CameraSpec toCameraSpec(const Camera& c);
+render::Effects toEffectMask(const Effects& e);
 nlohmann::json toJson(const ViewState& v);
 nlohmann::json toJson(const Camera& c);
 nlohmann::json toJson(const Effects& e);

@@ -172,7 +172,7 @@ TEST_F(RenderCommand, BadInputNamesTheFieldAndExitsWithStatus1) {
          "", "camera.up: parallel to the view direction"},
         {R"({"dataset": "sphere.vmdsm", "isovalue": 0, "effects": ["phong", "fog"]})", "",
          "effects[1]: unknown effect \"fog\""},
-        {R"({"dataset": "sphere.vmdsm", "isovalue": 0, "camera": {"fovy": 30}})", "", "camera.fovy: unknown field"},
+        {R"({"dataset": "sphere.vmdsm", "isovalue": 0, "camera": {"fvoy": 30}})", "", "camera: unknown field \"fvoy\""},
         {"", "--isovalue 1e9", "--isovalue[0]: 1e+09 is outside the data range"},
         {"", "--effects fog", "--effects: unknown effect \"fog\""},
     };

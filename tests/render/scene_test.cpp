@@ -5,6 +5,7 @@
 #include <nlohmann/json.hpp>
 
 #include "render/scene.h"
+#include "render/view_json.h"
 
 namespace vmdsm::render {
 namespace {
@@ -76,9 +77,30 @@ void expectError(const std::string& text, const std::string& expected) {
         << "expected \"" << expected << "\" in: " << s.message();
 }
 
+// "fovy" as session files and the viewer write it (render/view_json.h); "fov", the scene files'
+// spelling before, still reads; none is the one default.
+TEST(Scene, CameraFovyTheOldFovAndTheDefault) {
+    for (const char* key : {"fovy", "fov"}) {
+        auto s = parseScene(std::string(R"({"isovalue": 1, "camera": {")") + key + R"(": 30}})", "");
+        ASSERT_TRUE(s.ok()) << key << ": " << s.message();
+        EXPECT_EQ(s->frame.camera.fovDeg, 30) << key;
+    }
+    auto d = parseScene(std::string(R"({"isovalue": 1, "camera": {"eye": [1, 2, 3]}})"), "");
+    ASSERT_TRUE(d.ok()) << d.message();
+    EXPECT_EQ(d->frame.camera.fovDeg, kDefaultFovY);
+    expectError(R"({"isovalue": 1, "camera": {"fov": 30, "fovy": 30}})",
+                "camera.fov: the old spelling of \"fovy\"");
+    expectError(R"({"isovalue": 1, "camera": {"fovy": 180}})", "camera.fovy: 180 degrees");
+    // The viewer's effects object reads as the list.
+    auto e = parseScene(
+        std::string(R"({"isovalue": 1, "effects": {"phong": true, "shadows": false, "depth_cue": true}})"), "");
+    ASSERT_TRUE(e.ok()) << e.message();
+    EXPECT_EQ(e->frame.effects, effect::kPhong | effect::kDepthCue);
+}
+
 TEST(Scene, BadInputNamesTheField) {
     expectError(R"({"isovalue": 1, "colour": [1,1,1]})", "colour: unknown field");
-    expectError(R"({"isovalue": 1, "camera": {"fovy": 30}})", "camera.fovy: unknown field");
+    expectError(R"({"isovalue": 1, "camera": {"fvoy": 30}})", "camera: unknown field \"fvoy\"");
     expectError(R"({"surfaces": [{"isovalue": 1, "opacity": 0.5}]})", "surfaces[0].opacity: unknown field");
     expectError(R"({"isovalue": 1, "lights": [{"type": "spot", "direction": [0,0,1]}]})",
                 "lights[0].type: unknown light type \"spot\"");

@@ -355,8 +355,8 @@
     for (const b of $('mode').children) b.classList.toggle('on', b.dataset.v === v.mode);
     for (const b of $('diag').children) b.classList.toggle('on', b.dataset.v === v.diagnostic);
     $('fxShadows').checked = v.effects.shadows;
-    $('fxHighlights').checked = v.effects.highlights;
-    $('fxDepth').checked = v.effects.depthCue;
+    $('fxHighlights').checked = v.effects.phong;
+    $('fxDepth').checked = v.effects.depth_cue;
     $('histWrap').style.opacity = v.mode === 'mip' ? '0.45' : '1';
     drawHistogram();
   }
@@ -387,7 +387,8 @@
   };
   segment('mode', (v) => { S.view.mode = v; });
   segment('diag', (v) => { S.view.diagnostic = v; });
-  const fx = { fxShadows: 'shadows', fxHighlights: 'highlights', fxDepth: 'depthCue' };
+  // The names of the server's view state (render/view_json.h), the same as in scene files.
+  const fx = { fxShadows: 'shadows', fxHighlights: 'phong', fxDepth: 'depth_cue' };
   for (const [id, key] of Object.entries(fx)) {
     $(id).addEventListener('change', () => {
       if (!S.view) return;
