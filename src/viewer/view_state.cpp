@@ -142,10 +142,11 @@ Result<Camera> parseCamera(const nlohmann::json& j, const ViewLimits& limits) {
     c.target = {s.target.x, s.target.y, s.target.z};
     c.up = {s.up.x, s.up.y, s.up.z};
     c.fovY = s.fovDeg;
-    for (double x : c.up)
-        if (std::fabs(x) > limits.maxCoordinate)
-            return fail("camera.up: ", x, " is outside [-", limits.maxCoordinate, ", ",
-                        limits.maxCoordinate, "]");
+    for (const auto& [name, v] : {std::pair{"eye", &c.eye}, {"target", &c.target}, {"up", &c.up}})
+        for (size_t i = 0; i < 3; ++i)
+            if (std::fabs((*v)[i]) > limits.maxCoordinate)
+                return fail("camera.", name, "[", i, "]: ", (*v)[i], " is outside [-",
+                            limits.maxCoordinate, ", ", limits.maxCoordinate, "]");
     VMDSM_TRY(validateCamera(c, limits));
     return c;
 }
