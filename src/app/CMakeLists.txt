@@ -1,7 +1,13 @@
 # The single `vmdsm` program: main.cpp plus one cmd_<name>.cpp per subcommand.
+# The DSM flags (dsm_cli.h) are a library of their own, vmdsm_dsm_cli, because test programs
+# parse DSM flags exactly as the program does; every other .cpp here is part of the program.
+add_library(vmdsm_dsm_cli ${CMAKE_CURRENT_SOURCE_DIR}/dsm_cli.cpp)
+target_link_libraries(vmdsm_dsm_cli PUBLIC vmdsm_vmdsm CLI11::CLI11 PRIVATE vmdsm_warnings)
+
 file(GLOB VMDSM_APP_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+list(REMOVE_ITEM VMDSM_APP_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/dsm_cli.cpp)
 add_executable(vmdsm ${VMDSM_APP_SOURCES})
-target_link_libraries(vmdsm PRIVATE vmdsm_volume CLI11::CLI11 vmdsm_warnings)
+target_link_libraries(vmdsm PRIVATE vmdsm_volume vmdsm_dsm_cli CLI11::CLI11 vmdsm_warnings)
 # Link whichever folder libraries exist (they are added before app, in dependency order).
 foreach(lib vmdsm_net vmdsm_vmdsm vmdsm_render vmdsm_cluster vmdsm_viewer)
   if(TARGET ${lib})

@@ -3,6 +3,7 @@
 #include <cmath>
 
 #include "app/deprecated_alias.h"
+#include "app/dsm_cli.h"
 #include "app/net_options.h"
 #include "render/image_io.h"
 #include "render/scene.h"
@@ -77,7 +78,7 @@ void addClusterOnlyOptions(CLI::App* cmd, ClusterCliArgs& a) {
         ->group("");
     cmd->add_option("--test-die-after-tiles", a.dieAfterTiles, "(tests) ... after N tiles")
         ->group("");
-    dsm::addDsmOptions(*cmd, a.dsm);
+    addDsmOptions(*cmd, a.dsm);
     addClusterOptions(cmd, a.net);
 }
 

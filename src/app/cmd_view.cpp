@@ -40,6 +40,7 @@
 
 #include "app/cluster_cli.h"
 #include "app/commands.h"
+#include "app/dsm_cli.h"
 #include "app/net_options.h"
 #include "base/fd_io.h"
 #include "net/local_launcher.h"
@@ -384,7 +385,7 @@ void addViewCommand(CLI::App& app, int& exitCode) {
     cmd->add_option("--stall-timeout", c.stallTimeoutS, "Seconds a frame may make no progress")
         ->capture_default_str()
         ->group(cg);
-    dsm::addDsmOptions(*cmd, c.dsm);
+    addDsmOptions(*cmd, c.dsm);
     addClusterOptions(cmd, c.net);
     cmd->footer("Examples: vmdsm view data.vmdsm    vmdsm view --gen rm --cube 256 --nodes 5 --dsm page");
     cmd->callback([a, &exitCode] { exitCode = runView(*a); });

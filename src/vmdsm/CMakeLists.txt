@@ -4,7 +4,7 @@ file(GLOB VMDSM_DSM_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/*.c)
 add_library(vmdsm_vmdsm ${VMDSM_DSM_SOURCES})
 target_include_directories(vmdsm_vmdsm PUBLIC ${PROJECT_SOURCE_DIR}/src)
-target_link_libraries(vmdsm_vmdsm PUBLIC vmdsm_volume CLI11::CLI11 Threads::Threads
+target_link_libraries(vmdsm_vmdsm PUBLIC vmdsm_volume Threads::Threads
   PRIVATE vmdsm_warnings)
 if(TARGET vmdsm_net)
   target_link_libraries(vmdsm_vmdsm PUBLIC vmdsm_net)

@@ -8,10 +8,9 @@
 //   --access 1|8|many              object-DSM access pattern (the paper's Table 2)
 //   --ownership round-robin|slab   brick ownership map
 //   --fault-handlers N, --handler-cpus LIST|none, --fetch-timeout-ms N, --no-fallback
-// docs/dsm.md explains each choice and its defaults. Plain value type.
+// The flags themselves are registered by app::addDsmOptions (src/app/dsm_cli.h); this library
+// knows no command line. docs/dsm.md explains each choice and its defaults. Plain value type.
 #pragma once
-
-#include <CLI/CLI.hpp>
 
 #include <chrono>
 #include <cstdint>
@@ -57,8 +56,5 @@ struct DsmOptions {
     // "page 32k copy cache=256 MiB" / "object assoc=1 access=many cache=…" / "replicated".
     std::string describe() const;
 };
-
-// Registers the flags above on `cmd`, writing into `o` (which must outlive parsing).
-void addDsmOptions(CLI::App& cmd, DsmOptions& o);
 
 }  // namespace vmdsm::dsm

@@ -17,6 +17,7 @@
 
 #include <CLI/CLI.hpp>
 
+#include "app/dsm_cli.h"
 #include "net/bootstrap.h"
 #include "net/communicator.h"
 #include "vmdsm/brick_source.h"
@@ -34,7 +35,7 @@ double oracleValue(uint64_t x, uint64_t y, uint64_t z) {
 int run(int argc, char** argv) {
     CLI::App app{"dsm test node"};
     dsm::DsmOptions opt;
-    dsm::addDsmOptions(app, opt);
+    app::addDsmOptions(app, opt);
     std::string scenario = "verify";
     std::vector<uint64_t> dims{96, 80, 70};
     int victim = 2;

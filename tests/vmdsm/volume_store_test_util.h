@@ -6,6 +6,7 @@
 #include <string>
 #include <vector>
 
+#include "app/dsm_cli.h"
 #include "vmdsm/local_transport.h"
 #include "vmdsm/volume_store.h"
 
@@ -15,7 +16,7 @@ namespace vmdsm::dsm::testing {
 inline DsmOptions parseDsmOptions(const std::vector<std::string>& args) {
     CLI::App app;
     DsmOptions o;
-    addDsmOptions(app, o);
+    app::addDsmOptions(app, o);
     std::vector<const char*> argv{"test"};
     for (const std::string& a : args) argv.push_back(a.c_str());
     app.parse(int(argv.size()), argv.data());
