@@ -14,7 +14,7 @@ endif()
 
 option(VMDSM_WERROR "Treat warnings as errors (CI)" OFF)
 option(VMDSM_BUILD_TESTS "Build the GoogleTest suites" ON)
-option(VMDSM_BUILD_BENCH "Build the Google Benchmark programs" ON)
+option(VMDSM_BUILD_BENCH "Build the benchmark programs of bench/" ON)
 
 include(cmake/Dependencies.cmake)
 include(cmake/Warnings.cmake)
@@ -28,6 +28,9 @@ foreach(dir base volume net vmdsm render cluster viewer app)
     add_subdirectory(src/${dir})
   endif()
 endforeach()
+# The DSM micro-benchmarks are a library that the `vmdsm bench-dsm` subcommand links, so they are
+# built whatever VMDSM_BUILD_BENCH says (bench/dsm/dsm_bench.h).
+add_subdirectory(bench/dsm)
 
 if(VMDSM_BUILD_TESTS)
   foreach(dir base volume net vmdsm render cluster viewer app)

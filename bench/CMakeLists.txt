@@ -1,10 +1,11 @@
-# Every bench/<name>.cpp is one program `<name>` with its own main() (a plain driver, or a Google
-# Benchmark file ending in BENCHMARK_MAIN()). Engineers add files; nobody needs to edit this.
+# Every bench/<name>.cpp is one program `<name>`, a plain driver with its own main(). Engineers
+# add files; nobody needs to edit this. (bench/dsm is a library the `vmdsm` program links; the
+# top-level CMakeLists.txt adds it.)
 file(GLOB VMDSM_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 foreach(src ${VMDSM_BENCH_SOURCES})
   get_filename_component(name ${src} NAME_WE)
   add_executable(${name} ${src})
-  target_link_libraries(${name} PRIVATE vmdsm_volume benchmark::benchmark CLI11::CLI11 vmdsm_warnings)
+  target_link_libraries(${name} PRIVATE vmdsm_volume CLI11::CLI11 vmdsm_warnings)
   foreach(lib vmdsm_net vmdsm_vmdsm vmdsm_render vmdsm_cluster)
     if(TARGET ${lib})
       target_link_libraries(${name} PRIVATE ${lib})

@@ -10,7 +10,6 @@ PACKAGES=(
   libglm-dev            # vector maths
   libopenimageio-dev    # PNG / EXR output
   libgtest-dev          # unit tests
-  libbenchmark-dev      # micro-benchmarks
   libcli11-dev          # command line
   nlohmann-json3-dev    # JSON headers, scenes, sessions
   zlib1g-dev            # gzip (NRRD, NIfTI .nii.gz, raw.gz)

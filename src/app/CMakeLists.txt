@@ -7,7 +7,9 @@ target_link_libraries(vmdsm_dsm_cli PUBLIC vmdsm_vmdsm CLI11::CLI11 PRIVATE vmds
 file(GLOB VMDSM_APP_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 list(REMOVE_ITEM VMDSM_APP_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/dsm_cli.cpp)
 add_executable(vmdsm ${VMDSM_APP_SOURCES})
-target_link_libraries(vmdsm PRIVATE vmdsm_volume vmdsm_dsm_cli CLI11::CLI11 vmdsm_warnings)
+# vmdsm_bench_dsm (bench/dsm): the micro-benchmarks behind `vmdsm bench-dsm`.
+target_link_libraries(vmdsm PRIVATE vmdsm_volume vmdsm_dsm_cli vmdsm_bench_dsm CLI11::CLI11
+  vmdsm_warnings)
 # Link whichever folder libraries exist (they are added before app, in dependency order).
 foreach(lib vmdsm_net vmdsm_vmdsm vmdsm_render vmdsm_cluster vmdsm_viewer)
   if(TARGET ${lib})

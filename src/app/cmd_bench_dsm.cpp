@@ -1,11 +1,11 @@
 // `vmdsm bench-dsm`: the DSM micro-benchmarks, each beside its bare C program measured in the
-// same run (src/vmdsm/dsm_bench.h; docs/dsm.md holds the table and how to read it).
+// same run (bench/dsm/dsm_bench.h; docs/dsm.md holds the table and how to read it).
 #include <cstdio>
 #include <fstream>
 
 #include "app/commands.h"
 #include "app/deprecated_alias.h"
-#include "vmdsm/dsm_bench.h"
+#include "bench/dsm/dsm_bench.h"
 
 namespace vmdsm::app {
 
@@ -16,7 +16,7 @@ void addBenchDsmCommand(CLI::App& app, int& exitCode) {
         "UFFDIO_COPY vs UFFDIO_CONTINUE) and the object DSM (hit time per associativity, miss "
         "penalty) against bare C programs doing the same kernel work, in the same run");
     struct Opts {
-        dsm::DsmBenchOptions bench;
+        bench::DsmBenchOptions bench;
         std::string only, json;
         bool quiet = false;
     };
@@ -33,7 +33,7 @@ void addBenchDsmCommand(CLI::App& app, int& exitCode) {
     deprecateAlias(cmd->add_option("--json", o->json), "bench-dsm", "--json-file");
     cmd->add_flag("-q,--quiet", o->quiet, "Print only the final table");
     cmd->callback([o, &exitCode] {
-        dsm::DsmBenchOptions b = o->bench;
+        bench::DsmBenchOptions b = o->bench;
         if (!o->only.empty()) {
             b.local = o->only.find("local") != std::string::npos;
             b.remote = o->only.find("remote") != std::string::npos;
@@ -41,16 +41,16 @@ void addBenchDsmCommand(CLI::App& app, int& exitCode) {
             b.hits = o->only.find("hits") != std::string::npos;
         }
         if (!o->quiet) b.progress = [](const std::string& l) { std::fprintf(stderr, "%s\n", l.c_str()); };
-        auto rows = dsm::runDsmBenchmarks(b);
+        auto rows = bench::runDsmBenchmarks(b);
         if (!rows) {
             std::fprintf(stderr, "vmdsm bench-dsm: %s\n", rows.message().c_str());
             exitCode = 1;
             return;
         }
-        std::printf("%s", dsm::formatBenchTable(rows.value()).c_str());
+        std::printf("%s", bench::formatBenchTable(rows.value()).c_str());
         if (!o->json.empty()) {
             std::ofstream f(o->json);
-            f << dsm::benchJson(rows.value()).dump(2) << "\n";
+            f << bench::benchJson(rows.value()).dump(2) << "\n";
             if (!f) {
                 std::fprintf(stderr, "vmdsm bench-dsm: cannot write %s\n", o->json.c_str());
                 exitCode = 1;

@@ -1,5 +1,3 @@
-// Built only when src/net exists (VMDSM_HAVE_NET, see CMakeLists.txt).
-#if defined(VMDSM_HAVE_NET)
 #include "vmdsm/net_transport.h"
 
 #include <cstring>
@@ -84,4 +82,3 @@ Status NetTransport::fetch(int owner, uint64_t offset, void* dst, uint64_t bytes
 }
 
 }  // namespace vmdsm::dsm
-#endif

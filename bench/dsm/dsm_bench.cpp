@@ -1,4 +1,4 @@
-#include "vmdsm/dsm_bench.h"
+#include "bench/dsm/dsm_bench.h"
 
 #include <pthread.h>
 #include <sched.h>
@@ -10,19 +10,19 @@
 #include <cstring>
 #include <thread>
 
-#include "vmdsm/bare_fault.h"
+#include "bench/dsm/bare_fault.h"
 #include "vmdsm/local_transport.h"
 #include "vmdsm/object_dsm.h"
 #include "vmdsm/page_dsm.h"
 #include "vmdsm/userfaultfd.h"
 
-#if defined(VMDSM_HAVE_NET)
 #include "net/communicator.h"
 #include "net/socket.h"
 #include "vmdsm/net_transport.h"
-#endif
 
-namespace vmdsm::dsm {
+namespace vmdsm::bench {
+
+using namespace vmdsm::dsm;  // the DSM classes measured here
 
 namespace {
 
@@ -141,7 +141,6 @@ Status bareLocalOnce(uint64_t unit, int minor, int faultCpu, int handlerCpu, int
     return {};
 }
 
-#if defined(VMDSM_HAVE_NET)
 // Two Communicators in this process over loopback, each with a NetTransport.
 struct LoopbackPair {
     std::unique_ptr<net::Communicator> comm[2];
@@ -269,7 +268,6 @@ Status objectMissOnce(uint64_t bytes, int cpu, int iters, std::vector<double>& s
     owner.value().reset();
     return s;
 }
-#endif
 
 double objectHitNs(unsigned assoc, uint64_t iters, uint64_t* misses = nullptr) {
     const uint64_t k = 240;  // divisible by 1, 4, 8, 12, 16: every set holds exactly its bricks
@@ -353,7 +351,6 @@ Result<std::vector<BenchRow>> runDsmBenchmarks(const DsmBenchOptions& o) {
             rows.push_back(r);
         }
     }
-#if defined(VMDSM_HAVE_NET)
     if (o.remote && why.empty()) {
         for (uint64_t unit : {uint64_t(4096), uint64_t(32768)})
             for (int cpu : {A, -1}) {
@@ -427,10 +424,6 @@ Result<std::vector<BenchRow>> runDsmBenchmarks(const DsmBenchOptions& o) {
             rows.push_back(r);
         }
     }
-#else
-    if ((o.remote || o.object) && o.progress)
-        o.progress("remote rows skipped: built without src/net");
-#endif
     if (o.hits) {
         std::vector<double> bare;
         for (int r = 0; r < o.repeats; ++r) bare.push_back(bare_cache_hit_ns(o.hitIters, 240));
@@ -503,4 +496,4 @@ nlohmann::json benchJson(const std::vector<BenchRow>& rows) {
     return j;
 }
 
-}  // namespace vmdsm::dsm
+}  // namespace vmdsm::bench

@@ -1,6 +1,6 @@
-// The DSM micro-benchmarks behind `vmdsm bench-dsm` and bench/dsm_bench. Each
-// row measures one of our paths and, in the same run, the bare C program of bare_fault.h doing
-// the same kernel work:
+// The DSM micro-benchmarks behind `vmdsm bench-dsm`, their only front end
+// (src/app/cmd_bench_dsm.cpp). Each row measures one of our paths and, in the same run, the bare
+// C program of bare_fault.h doing the same kernel work:
 //   - page fault, local fill (no network): 4 KB and 32 KB units, UFFDIO_COPY with the handler
 //     on the faulting thread's core and on the other core; 32 KB through memfd + UFFDIO_CONTINUE
 //   - page fault, remote fill over TCP loopback (two Communicators in this process): 4 KB and
@@ -14,6 +14,11 @@
 //
 // Runs in the calling process; creates and joins its own threads; forks nothing. Not
 // thread-safe with itself.
+//
+// Built as the library vmdsm_bench_dsm (bench/dsm/CMakeLists.txt: this file, dsm_bench.cpp and
+// the C baselines bare_fault.c), added by the top-level CMakeLists.txt whether or not
+// VMDSM_BUILD_BENCH is on, because the `vmdsm` program links it; the DSM library itself holds no
+// benchmark code.
 #pragma once
 
 #include <functional>
@@ -24,7 +29,7 @@
 
 #include "volume/result.h"
 
-namespace vmdsm::dsm {
+namespace vmdsm::bench {
 
 struct DsmBenchOptions {
     int iters = 2000;   // faults (or misses) per run
@@ -49,4 +54,4 @@ Result<std::vector<BenchRow>> runDsmBenchmarks(const DsmBenchOptions& options);
 std::string formatBenchTable(const std::vector<BenchRow>& rows);
 nlohmann::json benchJson(const std::vector<BenchRow>& rows);
 
-}  // namespace vmdsm::dsm
+}  // namespace vmdsm::bench

@@ -1,6 +1,6 @@
 /* See bare_fault.h. Plain C on purpose: these are the baselines. */
 #define _GNU_SOURCE
-#include "vmdsm/bare_fault.h"
+#include "bench/dsm/bare_fault.h"
 
 #include <errno.h>
 #include <fcntl.h>
