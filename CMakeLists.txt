@@ -33,6 +33,7 @@ endforeach()
 add_subdirectory(bench/dsm)
 
 if(VMDSM_BUILD_TESTS)
+  add_subdirectory(tests/testutil)  # vmdsm_testutil, linked by every test binary
   foreach(dir base volume net vmdsm render cluster viewer app)
     if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/tests/${dir}/CMakeLists.txt)
       add_subdirectory(tests/${dir})

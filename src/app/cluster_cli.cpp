@@ -74,12 +74,22 @@ void addClusterOnlyOptions(CLI::App* cmd, ClusterCliArgs& a) {
                     "Seconds a frame may make no progress before the run fails")
         ->capture_default_str()
         ->group(sg);
-    cmd->add_option("--test-die-rank", a.dieRank, "(tests) this worker rank exits abruptly ...")
-        ->group("");
-    cmd->add_option("--test-die-after-tiles", a.dieAfterTiles, "(tests) ... after N tiles")
-        ->group("");
     addDsmOptions(*cmd, a.dsm);
     addClusterOptions(cmd, a.net);
+}
+
+namespace {
+
+// setRunOptionsSeam's function; empty in the vmdsm program.
+std::function<void(cluster::RunOptions&)>& runOptionsSeam() {
+    static std::function<void(cluster::RunOptions&)> seam;
+    return seam;
+}
+
+}  // namespace
+
+void setRunOptionsSeam(std::function<void(cluster::RunOptions&)> seam) {
+    runOptionsSeam() = std::move(seam);
 }
 
 Result<cluster::RunOptions> makeRunOptions(const ClusterCliArgs& a, render::Scene* sceneOut) {
@@ -88,8 +98,6 @@ Result<cluster::RunOptions> makeRunOptions(const ClusterCliArgs& a, render::Scen
     o.threads = a.threads;
     o.tilesPerSubtask = a.subtaskTiles;
     o.quiet = a.quiet;
-    o.dieRank = a.dieRank;
-    o.dieAfterTiles = a.dieAfterTiles;
     o.startTimeout = std::chrono::milliseconds(int64_t(a.startTimeoutS * 1000));
     if (!a.net.hostFile.empty()) {  // for naming a rank that never joins
         auto hosts = net::readHostFile(a.net.hostFile);
@@ -169,6 +177,7 @@ Result<cluster::RunOptions> makeRunOptions(const ClusterCliArgs& a, render::Scen
     o.base.tileSize = a.tile;
     if (!haveScene || a.width != 512) o.base.width = a.width;
     if (!haveScene || a.height != 512) o.base.height = a.height;
+    if (runOptionsSeam()) runOptionsSeam()(o);
     return o;
 }
 

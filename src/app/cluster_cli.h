@@ -4,6 +4,7 @@
 // Main thread only.
 #pragma once
 
+#include <functional>
 #include <memory>
 #include <optional>
 #include <string>
@@ -40,7 +41,6 @@ struct ClusterCliArgs {
     double startTimeoutS = 180;
     double stallTimeoutS = 60;
     bool quiet = false;
-    int dieRank = -1, dieAfterTiles = 0;
     dsm::DsmOptions dsm;
     net::BootstrapOptions net;
 };
@@ -54,6 +54,11 @@ void addClusterOnlyOptions(CLI::App* cmd, ClusterCliArgs& a);
 // Fills everything but the session and the outputs; loads the scene if one was given (its
 // dataset is the volume unless --dataset/--gen says otherwise).
 Result<cluster::RunOptions> makeRunOptions(const ClusterCliArgs& a, render::Scene* sceneOut);
+
+// For test programs only, before parsing: `seam` is applied to every RunOptions that
+// makeRunOptions builds in this process (the lost-worker tests' program sets
+// RunOptions::workerTick through it). The vmdsm program never calls this. Main thread only.
+void setRunOptionsSeam(std::function<void(cluster::RunOptions&)> seam);
 
 }  // namespace vmdsm::app
 

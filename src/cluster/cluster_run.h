@@ -68,10 +68,12 @@ struct RunOptions {
     std::chrono::milliseconds startTimeout{180000};
     std::vector<net::HostPort> peerAddresses;  // rank r's host:port from a host file (messages)
     bool quiet = false;
-    // Test hook: this worker rank exits abruptly (_exit, no goodbye) once it has rendered
-    // `dieAfterTiles` tiles. -1 = never.
-    int dieRank = -1;
-    int dieAfterTiles = 0;
+    // A seam for tests, empty in the vmdsm program: a worker calls it on its run's main thread
+    // each time it looks at its state while serving (about every 5 ms), with its rank and the
+    // tiles it has rendered so far, holding its state lock (it must not call into the run). The
+    // lost-worker tests' program (tests/cluster/dying_worker_node.cpp) makes a worker exit
+    // abruptly there, as a crashed node would.
+    std::function<void(int rank, uint64_t tilesRendered)> workerTick;
 };
 
 struct RunSummary {

@@ -165,11 +165,7 @@ Result<RunSummary> WorkerRun::run() {
                     break;
                 }
             }
-            if (o_.dieRank == rank_ && (*wc)->counters().tiles >= uint64_t(o_.dieAfterTiles)) {
-                std::fprintf(stderr, "vmdsm worker %d: dying on purpose (test hook)\n", rank_);
-                std::fflush(stderr);
-                _exit(3);
-            }
+            if (o_.workerTick) o_.workerTick(rank_, (*wc)->counters().tiles);
         }
         // The supervisor's Bye follows its shutdown message on the same connection: a shutdown
         // seen means an orderly end, whatever the peer-lost callback said after it.

@@ -26,7 +26,9 @@
 
 #include <nlohmann/json.hpp>
 
-#include "command_runner.h"
+#include "testutil/datasets.h"
+#include "testutil/files.h"
+#include "testutil/programs.h"
 #include "volume/bricked_volume.h"
 
 namespace vmdsm::volume {
@@ -34,7 +36,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-using namespace apptest;  // command_runner.h
+using namespace vmdsm::testutil;  // TempDir, readFile, runVmdsm, ... (tests/testutil)
 
 // Runs `vmdsm ARGV...` on a pseudo-terminal; returns the exit status and everything it printed.
 RunResult vmdsmOnTerminal(const std::vector<std::string>& args) {
@@ -60,18 +62,6 @@ RunResult vmdsmOnTerminal(const std::vector<std::string>& args) {
     return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out, ""};
 }
 
-std::string datasetsDir() {
-    const char* env = std::getenv("VMDSM_DATASETS_DIR");
-    return env && *env ? std::string(env) : std::string(VMDSM_DATASETS_DIR);
-}
-
-#define REQUIRE_DATASET(path)                                                                 \
-    do {                                                                                      \
-        if (!fs::exists(path))                                                                \
-            GTEST_SKIP() << "dataset " << (path) << " is absent (set VMDSM_DATASETS_DIR to "  \
-                         << "the folder of the shared datasets to run this test)";            \
-    } while (0)
-
 // x + 3y + 7z mod 251 as uint8, x fastest.
 std::string rampBytes(uint64_t X, uint64_t Y, uint64_t Z) {
     std::string b(X * Y * Z, '\0');
@@ -83,7 +73,7 @@ std::string rampBytes(uint64_t X, uint64_t Y, uint64_t Z) {
 
 TEST(BrickCommand, EveryImporterOnTheRealDatasets) {
     const std::string d = datasetsDir();
-    REQUIRE_DATASET(d + "/betagal_cryoem_float32/betaGal.mrc");
+    VMDSM_REQUIRE_DATASET(d + "/betagal_cryoem_float32/betaGal.mrc");
     TempDir dir;
     const std::string beta = d + "/betagal_cryoem_float32/betaGal.mrc";
     writeFile(dir.file("beta.nhdr"),

@@ -8,13 +8,14 @@
 #include <string>
 #include <vector>
 
-#include "command_runner.h"
+#include "testutil/files.h"
+#include "testutil/programs.h"
 #include "volume/bricked_volume.h"
 
 namespace vmdsm::volume {
 namespace {
 
-using namespace apptest;  // command_runner.h
+using namespace vmdsm::testutil;  // TempDir, readFile, runVmdsm, ... (tests/testutil)
 namespace fs = std::filesystem;
 
 // A little-endian, uncompressed, one-strip-per-page uint8 TIFF with `pages` pages of X x Y;

@@ -6,9 +6,12 @@
 #include <filesystem>
 #include <string>
 
-#include "command_runner.h"
+#include "testutil/files.h"
+#include "testutil/programs.h"
 
 namespace vmdsm::apptest {
+
+using namespace vmdsm::testutil;  // TempDir, readFile, runVmdsm, ... (tests/testutil)
 namespace {
 
 namespace fs = std::filesystem;

@@ -11,7 +11,8 @@
 #include <sstream>
 #include <string>
 
-#include "command_runner.h"
+#include "testutil/files.h"
+#include "testutil/programs.h"
 #include "volume/bricked_volume.h"
 #include "volume/procedural.h"
 
@@ -20,11 +21,11 @@ namespace {
 
 namespace fs = std::filesystem;
 
-using namespace apptest;  // command_runner.h
+using namespace vmdsm::testutil;  // TempDir, readFile, runVmdsm, ... (tests/testutil)
 
 // The test program's directory, removed with everything in it when the program exits.
 const fs::path& tempDir() {
-    static apptest::TempDir dir;
+    static TempDir dir;
     return dir.path();
 }
 

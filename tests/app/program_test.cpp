@@ -6,9 +6,12 @@
 #include <regex>
 #include <string>
 
-#include "command_runner.h"
+#include "testutil/files.h"
+#include "testutil/programs.h"
 
 namespace vmdsm::apptest {
+
+using namespace vmdsm::testutil;  // TempDir, readFile, runVmdsm, ... (tests/testutil)
 namespace {
 
 // The output of a shell command (its stdout), "" if it could not run.

@@ -18,14 +18,15 @@
 #include <string>
 #include <vector>
 
-#include "command_runner.h"
+#include "testutil/files.h"
+#include "testutil/programs.h"
 
 namespace vmdsm {
 namespace {
 
 namespace fs = std::filesystem;
 
-using namespace apptest;  // command_runner.h
+using namespace vmdsm::testutil;  // TempDir, readFile, runVmdsm, ... (tests/testutil)
 
 // The counters vmdsm render prints, one "  name value" per line.
 std::map<std::string, unsigned long long> counters(const std::string& out) {

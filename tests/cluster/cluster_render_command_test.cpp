@@ -21,25 +21,26 @@
 #include "image_compare.h"
 #include "net/event_loop.h"
 #include "render/image_io.h"
-#include "run_program.h"
+#include "testutil/files.h"
+#include "testutil/programs.h"
 
 namespace {
 
 namespace fs = std::filesystem;
-using vmdsm::testing::freeLoopbackPort;
-using vmdsm::testing::ProgramResult;
-using vmdsm::testing::readText;
-using vmdsm::testing::runProgram;
+using vmdsm::testutil::freeLoopbackPort;
+using vmdsm::testutil::ProgramResult;
+using vmdsm::testutil::readFile;
+using vmdsm::testutil::runProgram;
 
 class ClusterCommand : public ::testing::Test {
 protected:
     void SetUp() override {
-        exe_ = vmdsm::testing::vmdsmProgram();
+        exe_ = vmdsm::testutil::vmdsmProgram();
         if (exe_.empty()) GTEST_SKIP() << "the vmdsm program is not built next to the tests";
         // Every rank runs the message layer's io_uring loop.
         if (std::string why = vmdsm::net::ioUringUnavailableReason(); !why.empty())
             GTEST_SKIP() << "io_uring unavailable: " << why;
-        dir_ = vmdsm::testing::freshTestDirectory("vmdsm-cmd-test");
+        dir_ = vmdsm::testutil::freshTestDirectory("vmdsm-cmd-test");
     }
     void TearDown() override {
         if (!dir_.empty()) fs::remove_all(dir_);
@@ -48,10 +49,12 @@ protected:
     ProgramResult run(std::vector<std::string> args, const std::string& log, int seconds = 120) {
         return runProgram(args, std::chrono::seconds(seconds), (dir_ / (log + ".log")).string());
     }
+    // `launcher` launch ... -- CMD: the vmdsm program, or (for --test-die-rank) the lost-worker
+    // tests' program (dying_worker_node.cpp), which the launcher then starts for every rank.
     std::vector<std::string> launch(int nodes, std::vector<std::string> cmd,
-                                    bool keepGoing = false) {
-        std::vector<std::string> a{exe_, "launch", "--nodes", std::to_string(nodes), "--timeout",
-                                   "100"};
+                                    bool keepGoing = false, const std::string& launcher = {}) {
+        std::vector<std::string> a{launcher.empty() ? exe_ : launcher, "launch", "--nodes",
+                                   std::to_string(nodes), "--timeout", "100"};
         if (keepGoing) a.push_back("--keep-going");
         a.push_back("--");
         // The launcher starts this program itself: the subcommand and its arguments only.
@@ -242,7 +245,11 @@ TEST_F(ClusterCommand, TimestepChangesMidSessionRenderEachFrameAsItsOwnVolume) {
                             "--test-die-rank", "2", "--test-die-after-tiles", "5",
                             "--fetch-timeout-ms", "3000"}, 270}}) {
         std::vector<std::string> cmd = session(c.name, "steps.jsonl", c.args);
-        auto r = run(c.nodes > 1 ? launch(c.nodes, cmd, c.name == "killed") : cmd, c.name);
+        const bool killed = c.name == "killed";
+        auto r = run(c.nodes > 1 ? launch(c.nodes, cmd, killed,
+                                          killed ? VMDSM_DYING_WORKER_NODE_PATH : "")
+                                 : cmd,
+                     c.name);
         ASSERT_EQ(r.status, 0) << c.name << ":\n" << r.output;
         EXPECT_EQ(r.output.find("note: the session asks"), std::string::npos) << r.output;
         if (c.name == "killed") {
@@ -256,7 +263,7 @@ TEST_F(ClusterCommand, TimestepChangesMidSessionRenderEachFrameAsItsOwnVolume) {
                 << c.name << " frame " << i << " is not the one-process image of its timestep";
         }
         // The CSV's timestep column follows the frames.
-        std::istringstream csv(readText(dir_ / (c.name + ".csv")));
+        std::istringstream csv(readFile(dir_ / (c.name + ".csv")));
         std::string line;
         std::getline(csv, line);
         std::vector<std::string> cols;
@@ -352,7 +359,7 @@ TEST_F(ClusterCommand, CtrlCLeavesNoProcessSharedMemoryOrTemporaryFile) {
                                             frames.string()});
     a.insert(a.begin(), {"env", "TMPDIR=" + tmp.string()});
     auto r = runProgram(a, std::chrono::seconds(60), (dir_ / "ctrlc.log").string(), [&](pid_t pid) {
-        vmdsm::testing::interruptWhen(
+        vmdsm::testutil::interruptWhen(
             pid,
             [&] {
                 std::error_code ec;
@@ -361,7 +368,7 @@ TEST_F(ClusterCommand, CtrlCLeavesNoProcessSharedMemoryOrTemporaryFile) {
             std::chrono::seconds(40), std::chrono::milliseconds(20));
     });
     EXPECT_EQ(r.status, 128 + SIGINT) << r.output;
-    vmdsm::testing::expectNoProcessOrSharedMemoryLeft(tag);
+    vmdsm::testutil::expectNoProcessOrSharedMemoryLeft(tag);
     for (const auto& e : fs::directory_iterator(tmp)) ADD_FAILURE() << "left behind: " << e.path();
     // Only frames in the frames directory (no temporary names).
     for (const auto& e : fs::directory_iterator(frames))

@@ -23,19 +23,20 @@
 #include "image_compare.h"
 #include "net/event_loop.h"
 #include "render/image_io.h"
-#include "run_program.h"
+#include "testutil/files.h"
+#include "testutil/programs.h"
 
 
 namespace {
 
 namespace fs = std::filesystem;
 
-// The spawn helpers are shared with the other cluster tests (run_program.h).
-using RunResult = vmdsm::testing::ProgramResult;
-std::string vmdsmPath() { return vmdsm::testing::vmdsmProgram(); }
+// The spawn helpers are shared with the other tests (tests/testutil/programs.h).
+using RunResult = vmdsm::testutil::ProgramResult;
+std::string vmdsmPath() { return vmdsm::testutil::vmdsmProgram(); }
 RunResult run(const std::vector<std::string>& args, std::chrono::seconds timeout,
               const std::string& logPath, const std::function<void(pid_t)>& whileRunning = {}) {
-    return vmdsm::testing::runProgram(args, timeout, logPath, whileRunning);
+    return vmdsm::testutil::runProgram(args, timeout, logPath, whileRunning);
 }
 
 class ClusterSession : public ::testing::Test {
@@ -46,7 +47,7 @@ protected:
         // Every rank runs the message layer's io_uring loop.
         if (std::string why = vmdsm::net::ioUringUnavailableReason(); !why.empty())
             GTEST_SKIP() << "io_uring unavailable: " << why;
-        dir_ = vmdsm::testing::freshTestDirectory("vmdsm-cluster-test");
+        dir_ = vmdsm::testutil::freshTestDirectory("vmdsm-cluster-test");
     }
     void TearDown() override {
         if (!dir_.empty()) fs::remove_all(dir_);
@@ -56,8 +57,8 @@ protected:
     // procedural RM-like volume; frames as EXR (float RGB) so comparisons are exact.
     std::vector<std::string> session(int nodes, const std::string& name,
                                      std::vector<std::string> extra) {
-        std::vector<std::string> a{exe_, "launch", "--nodes", std::to_string(nodes), "--timeout",
-                                   "100"};
+        std::vector<std::string> a{launcher_.empty() ? exe_ : launcher_, "launch", "--nodes",
+                                   std::to_string(nodes), "--timeout", "100"};
         if (keepGoing_) a.push_back("--keep-going");
         for (const char* s : {"--", "session", "--gen", "rm", "--cube", "64", "--timestep", "200",
                               "--width", "72", "--height", "56", "--tile", "8",
@@ -79,6 +80,9 @@ protected:
     std::string exe_;
     fs::path dir_;
     bool keepGoing_ = false;
+    // The program that launches (and is launched for every rank): the vmdsm program, or the
+    // lost-worker tests' program (dying_worker_node.cpp) for --test-die-rank.
+    std::string launcher_;
 };
 
 TEST_F(ClusterSession, FramesAreBitIdenticalAcrossModesNodesThreadsAndSchedules) {
@@ -124,6 +128,7 @@ TEST_F(ClusterSession, AWorkerKilledMidSessionIsReplacedAndEveryFrameIsWhole) {
                       (dir_ / "ref.log").string());
     ASSERT_EQ(refRun.status, 0) << refRun.output;
     keepGoing_ = true;
+    launcher_ = VMDSM_DYING_WORKER_NODE_PATH;
     // Rank 2 exits abruptly after 20 tiles (mid frame 0 or 1); the others fault on its bricks
     // afterwards and must fill them by regenerating (the procedural source).
     auto r = run(session(4, "killed",
@@ -173,7 +178,7 @@ TEST_F(ClusterSession, CtrlCStopsTheWholeClusterCleanly) {
     auto r = run(a, std::chrono::seconds(60), (dir_ / "ctrlc.log").string(), [&](pid_t pid) {
         launcher = pid;
         // Wait until frames are being written, then press Ctrl-C (SIGINT to the launcher).
-        vmdsm::testing::interruptWhen(
+        vmdsm::testutil::interruptWhen(
             pid,
             [&] {
                 std::error_code ec;
@@ -184,7 +189,7 @@ TEST_F(ClusterSession, CtrlCStopsTheWholeClusterCleanly) {
     });
     EXPECT_EQ(r.status, 128 + SIGINT) << r.output;
     // No process of this run may survive the launcher, nothing of ours in /dev/shm.
-    vmdsm::testing::expectNoProcessOrSharedMemoryLeft(tag);
+    vmdsm::testutil::expectNoProcessOrSharedMemoryLeft(tag);
 }
 
 }  // namespace

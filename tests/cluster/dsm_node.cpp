@@ -20,6 +20,7 @@
 #include "app/dsm_cli.h"
 #include "net/bootstrap.h"
 #include "net/communicator.h"
+#include "testutil/oracle_field.h"
 #include "vmdsm/brick_source.h"
 #include "vmdsm/net_transport.h"
 #include "vmdsm/volume_store.h"
@@ -28,9 +29,7 @@ namespace {
 
 using namespace vmdsm;
 
-double oracleValue(uint64_t x, uint64_t y, uint64_t z) {
-    return double((x * 7 + y * 13 + z * 31 + (x * y) % 11 + (y * z) % 5) & 0xff);
-}
+using testutil::oracleValue;  // the DSM tests' field (tests/testutil/oracle_field.h)
 
 int run(int argc, char** argv) {
     CLI::App app{"dsm test node"};

@@ -16,6 +16,7 @@
 #include "net/bootstrap.h"
 #include "net/socket.h"
 #include "net/stats.h"
+#include "testutil/files.h"
 
 namespace vmdsm::net {
 namespace {
@@ -23,20 +24,8 @@ namespace {
 namespace fs = std::filesystem;
 using namespace std::chrono_literals;
 
-fs::path tempDir() {
-    fs::path d = fs::temp_directory_path() / ("vmdsm_net_boot_" + std::to_string(::getpid()));
-    fs::create_directories(d);
-    return d;
-}
-
-// Removes this process's temporary directory when the test program ends.
-struct TempDirCleanup : ::testing::Environment {
-    void TearDown() override {
-        std::error_code ec;
-        fs::remove_all(tempDir(), ec);
-    }
-};
-[[maybe_unused]] const auto* const kTempDirCleanup = ::testing::AddGlobalTestEnvironment(new TempDirCleanup);
+// This test program's temporary directory, removed when it exits (tests/testutil/files.h).
+fs::path tempDir() { return testutil::programTempDir().path(); }
 
 std::string writeSecret(const std::string& name, std::string content, mode_t mode = 0600) {
     fs::path p = tempDir() / name;

@@ -20,6 +20,7 @@
 #include "net/event_loop.h"
 #include "net/socket.h"
 #include "base/result.h"
+#include "testutil/files.h"
 
 extern char** environ;
 
@@ -44,20 +45,8 @@ std::string cat(Parts&&... parts) {
     return s;
 }
 
-fs::path tempDir() {
-    fs::path d = fs::temp_directory_path() / (cat("vmdsm_net_launch_", int(::getpid())));
-    fs::create_directories(d);
-    return d;
-}
-
-// Removes this process's temporary directory when the test program ends.
-struct TempDirCleanup : ::testing::Environment {
-    void TearDown() override {
-        std::error_code ec;
-        fs::remove_all(tempDir(), ec);
-    }
-};
-[[maybe_unused]] const auto* const kTempDirCleanup = ::testing::AddGlobalTestEnvironment(new TempDirCleanup);
+// This test program's temporary directory, removed when it exits (tests/testutil/files.h).
+fs::path tempDir() { return testutil::programTempDir().path(); }
 
 std::string secretFile() {
     fs::path p = tempDir() / "secret";

@@ -15,6 +15,7 @@
 #include "render/image_io.h"
 #include "render/tile_renderer.h"
 #include "test_volumes.h"
+#include "testutil/files.h"
 
 namespace vmdsm::render {
 namespace {
@@ -411,8 +412,8 @@ TEST(ImageIo, PngAndExrWithDepthAndNormals) {
     ASSERT_TRUE(ctx.ok());
     Framebuffer fb(spec.width, spec.height);
     ASSERT_TRUE(renderWith(*ctx, *vol, 2, fb).ok());
-    const fs::path dir = fs::temp_directory_path() / ("vmdsm_render_test_" + std::to_string(::getpid()));
-    fs::create_directories(dir);
+    const testutil::TempDir tmp;  // removed, with the images, when the test ends
+    const fs::path& dir = tmp.path();
     const std::string png = (dir / "a.png").string(), exr = (dir / "a.exr").string();
     ASSERT_TRUE(writeImage(fb, png).ok());
     ASSERT_TRUE(writeImage(fb, exr, {.aux = true}).ok());
@@ -450,7 +451,6 @@ TEST(ImageIo, PngAndExrWithDepthAndNormals) {
     auto bad = writeImage(fb, (dir / "no/such/dir/x.png").string());
     EXPECT_FALSE(bad.ok());
     EXPECT_NE(bad.message().find("x.png"), std::string::npos) << bad.message();
-    fs::remove_all(dir);
 }
 
 TEST(ThreadPool, NamedThreadsStartStopAndErrors) {

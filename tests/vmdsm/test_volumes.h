@@ -4,15 +4,15 @@
 #include <cstdint>
 #include <memory>
 
+#include "testutil/oracle_field.h"
 #include "vmdsm/brick_source.h"
 #include "volume/brick_layout.h"
 
 namespace vmdsm::dsm::testing {
 
-// Distinct-looking values everywhere (padding included), exact in every voxel type.
-inline double oracleValue(uint64_t x, uint64_t y, uint64_t z) {
-    return double((x * 7 + y * 13 + z * 31 + (x * y) % 11 + (y * z) % 5) & 0xff);
-}
+// Distinct-looking values everywhere (padding included), exact in every voxel type; shared with
+// the cluster test node (tests/testutil/oracle_field.h).
+using vmdsm::testutil::oracleValue;
 
 inline volume::BrickLayout makeLayout(volume::Dims3 dims,
                                       volume::VoxelType t = volume::VoxelType::kUint8) {

@@ -2,6 +2,10 @@
 
 #include <gtest/gtest.h>
 
+#include <cstdio>
+#include <string>
+#include <vector>
+
 #include "test_volumes.h"
 #include "volume_store_test_util.h"
 #include "vmdsm/local_transport.h"
@@ -12,6 +16,7 @@ namespace {
 
 using testing::makeLayout;
 using testing::makeOracleSource;
+using testing::oracleValue;
 
 DsmOptions parse(std::vector<std::string> args) { return testing::parseDsmOptions(args); }
 
@@ -54,15 +59,34 @@ TEST(DsmOptions, ByteSizes) {
     EXPECT_FALSE(parseByteSize("k").ok());
 }
 
-// The three modes (and every object access pattern) read bit-identical values.
+// The three modes (and every object access pattern) read the oracle's value at every voxel they
+// are asked for, so they are also bit-identical to each other. Page mode needs userfaultfd: where
+// the kernel refuses it, the test says so (a recorded property and a line in the output) and
+// checks the other modes.
 TEST(VolumeStore, AllModesReadIdenticalVoxels) {
-    auto l = makeLayout({50, 70, 45});
+    const volume::Dims3 dims{50, 70, 45};
+    auto l = makeLayout(dims);
     auto src = makeOracleSource(l);
-    const bool haveUffd = uffd::unavailableReason().empty();
+    const std::string noUffd = uffd::unavailableReason();
+    if (!noUffd.empty()) {
+        RecordProperty("page_mode", "skipped: " + noUffd);
+        std::printf("[   NOTE   ] page mode skipped, userfaultfd is unavailable: %s\n",
+                    noUffd.c_str());
+    }
+    // The cells and voxels read below, in the order they are read, and the oracle's values there.
+    std::vector<float> want;
+    for (uint64_t x = 0; x + 1 < dims[0]; x += 3)
+        for (uint64_t y = 0; y + 1 < dims[1]; y += 2) {
+            for (uint64_t z = 0; z + 1 < dims[2]; ++z)
+                for (int k = 0; k < 8; ++k)  // corner k is (x + bit 2, y + bit 1, z + bit 0)
+                    want.push_back(
+                        float(oracleValue(x + (k >> 2 & 1), y + (k >> 1 & 1), z + (k & 1))));
+            want.push_back(float(oracleValue(x, y, 7)));
+        }
     std::vector<std::vector<float>> results;
     std::vector<std::string> names;
     for (std::string mode : {"replicated", "page", "object"}) {
-        if (mode == "page" && !haveUffd) continue;
+        if (mode == "page" && !noUffd.empty()) continue;
         for (std::string access : {"1", "8", "many"}) {
             if (mode != "object" && access != "many") continue;
             LocalTransportHub hub(2);
@@ -74,10 +98,10 @@ TEST(VolumeStore, AllModesReadIdenticalVoxels) {
             visitAccess<uint8_t>(*stores[0], [&](auto makeAccess) {
                 auto a = makeAccess();
                 std::vector<volume::CellCoord> cells;
-                for (uint64_t x = 0; x + 1 < 50; x += 3)
-                    for (uint64_t y = 0; y + 1 < 70; y += 2) {
+                for (uint64_t x = 0; x + 1 < dims[0]; x += 3)
+                    for (uint64_t y = 0; y + 1 < dims[1]; y += 2) {
                         cells.clear();
-                        for (uint64_t z = 0; z + 1 < 45; ++z) cells.push_back({x, y, z});
+                        for (uint64_t z = 0; z + 1 < dims[2]; ++z) cells.push_back({x, y, z});
                         std::vector<volume::CellCorners> out(cells.size());
                         a.loadCells(cells.data(), cells.size(), out.data());
                         for (auto& c : out) vals.insert(vals.end(), c.v, c.v + 8);
@@ -86,8 +110,16 @@ TEST(VolumeStore, AllModesReadIdenticalVoxels) {
             });
             EXPECT_TRUE(stores[0]->status().ok());
             EXPECT_FALSE(stores[0]->statsSummary().empty());
+            const std::string name = mode + "/" + access;
+            ASSERT_EQ(vals.size(), want.size()) << name;
+            size_t bad = 0;
+            for (size_t i = 0; i < vals.size(); ++i)
+                if (vals[i] != want[i] && bad++ < 5)
+                    ADD_FAILURE() << name << ": value " << i << " is " << vals[i]
+                                  << ", the oracle says " << want[i];
+            EXPECT_EQ(bad, 0u) << name << " differs from the oracle";
             results.push_back(std::move(vals));
-            names.push_back(mode + "/" + access);
+            names.push_back(name);
         }
     }
     ASSERT_GE(results.size(), 4u);

@@ -1,6 +1,7 @@
-// Helpers for the importer and bricker tests: temporary directories, gzip/zlib, writers of small
-// synthetic files in every supported format, SHA-256, and the round-trip check (every voxel of a
-// bricked output, padding included, equals the input voxel it came from).
+// Helpers for the importer and bricker tests: gzip/zlib, writers of small synthetic files in every
+// supported format, the round-trip check (every voxel of a bricked output, padding included,
+// equals the input voxel it came from) and the statistics of a real dataset. The temporary
+// directories, file I/O, dataset paths and SHA-256 they use are the shared ones of tests/testutil.
 #pragma once
 
 // GCC 12 reports false -Wrestrict errors inside std::string's operator+ chains (GCC bug 105651).
@@ -25,6 +26,9 @@
 #include <string>
 #include <vector>
 
+#include "testutil/datasets.h"
+#include "testutil/files.h"
+#include "testutil/sha256.h"
 #include "volume/bricked_volume.h"
 #include "volume/bricker.h"
 #include "volume/importers/importers.h"
@@ -34,42 +38,9 @@ namespace vmdsm::volume::testutil {
 
 namespace fs = std::filesystem;
 
-class TempDir {
-public:
-    TempDir() {
-        static int n = 0;
-        path_ = fs::temp_directory_path() /
-                ("vmdsm_import_test_" + std::to_string(::getpid()) + "_" + std::to_string(n++));
-        fs::remove_all(path_);
-        fs::create_directories(path_);
-    }
-    ~TempDir() {
-        std::error_code ec;
-        fs::remove_all(path_, ec);
-    }
-    std::string file(const std::string& name) const { return (path_ / name).string(); }
-    const fs::path& path() const { return path_; }
-    // Names of the files in the directory (to check that nothing was left behind).
-    std::vector<std::string> list() const {
-        std::vector<std::string> out;
-        for (auto& e : fs::directory_iterator(path_)) out.push_back(e.path().filename().string());
-        return out;
-    }
-
-private:
-    fs::path path_;
-};
-
-inline void writeFile(const std::string& path, const std::string& bytes) {
-    std::ofstream f(path, std::ios::binary | std::ios::trunc);
-    f.write(bytes.data(), std::streamsize(bytes.size()));
-    ASSERT_TRUE(f.good()) << path;
-}
-
-inline std::string readFile(const std::string& path) {
-    std::ifstream f(path, std::ios::binary);
-    return std::string(std::istreambuf_iterator<char>(f), {});
-}
+using vmdsm::testutil::readFile;
+using vmdsm::testutil::TempDir;
+using vmdsm::testutil::writeFile;
 
 // gzip (windowBits 31) or zlib (15) stream of `in`.
 inline std::string deflateBytes(const std::string& in, bool gzip = true, int level = 6) {
@@ -449,123 +420,11 @@ inline void expectFailure(const std::string& path, InputFormat f,
             << "temporary " << e.path() << " left behind";
 }
 
-// ---- Real datasets --------------------------------------------------------------------------
+// ---- Real datasets (testutil/datasets.h) ------------------------------------------------
 
-// The folder of real datasets: $VMDSM_DATASETS_DIR if set, else the build's VMDSM_DATASETS_DIR
-// (../shared/datasets beside the source tree, cmake/Warnings.cmake).
-inline std::string datasetsDir() {
-    const char* env = std::getenv("VMDSM_DATASETS_DIR");
-    return env && *env ? std::string(env) : std::string(VMDSM_DATASETS_DIR);
-}
-
-inline std::string datasetPath(const std::string& rel) { return datasetsDir() + "/" + rel; }
-
-#define VMDSM_REQUIRE_DATASET(path)                                                           \
-    do {                                                                                      \
-        if (!std::filesystem::exists(path))                                                   \
-            GTEST_SKIP() << "dataset " << (path) << " is absent (set VMDSM_DATASETS_DIR to "  \
-                         << "the folder of the shared datasets to run this test)";            \
-    } while (0)
-
-// SHA-256 (FIPS 180-4), for comparing decoded voxels with the datasets' READMEs.
-class Sha256 {
-public:
-    Sha256() { reset(); }
-    void update(const void* data, size_t n) {
-        const uint8_t* p = static_cast<const uint8_t*>(data);
-        total_ += n;
-        while (n > 0) {
-            const size_t k = std::min(n, size_t(64) - fill_);
-            std::memcpy(buf_ + fill_, p, k);
-            fill_ += k;
-            p += k;
-            n -= k;
-            if (fill_ == 64) {
-                block(buf_);
-                fill_ = 0;
-            }
-        }
-    }
-    std::string hex() {
-        const uint64_t bits = total_ * 8;
-        const uint8_t pad = 0x80;
-        update(&pad, 1);
-        const uint8_t zero = 0;
-        while (fill_ != 56) update(&zero, 1);
-        uint8_t len[8];
-        for (int i = 0; i < 8; ++i) len[i] = uint8_t(bits >> (56 - 8 * i));
-        update(len, 8);
-        std::string out;
-        char b[9];
-        for (uint32_t v : h_) {
-            std::snprintf(b, sizeof b, "%08x", v);
-            out += b;
-        }
-        return out;
-    }
-
-private:
-    void reset() {
-        static const uint32_t init[8] = {0x6a09e667, 0xbb67ae85, 0x3c6ef372, 0xa54ff53a,
-                                         0x510e527f, 0x9b05688c, 0x1f83d9ab, 0x5be0cd19};
-        std::memcpy(h_, init, sizeof h_);
-        fill_ = 0;
-        total_ = 0;
-    }
-    static uint32_t rotr(uint32_t x, int n) { return (x >> n) | (x << (32 - n)); }
-    void block(const uint8_t* p) {
-        static const uint32_t k[64] = {
-            0x428a2f98, 0x71374491, 0xb5c0fbcf, 0xe9b5dba5, 0x3956c25b, 0x59f111f1, 0x923f82a4,
-            0xab1c5ed5, 0xd807aa98, 0x12835b01, 0x243185be, 0x550c7dc3, 0x72be5d74, 0x80deb1fe,
-            0x9bdc06a7, 0xc19bf174, 0xe49b69c1, 0xefbe4786, 0x0fc19dc6, 0x240ca1cc, 0x2de92c6f,
-            0x4a7484aa, 0x5cb0a9dc, 0x76f988da, 0x983e5152, 0xa831c66d, 0xb00327c8, 0xbf597fc7,
-            0xc6e00bf3, 0xd5a79147, 0x06ca6351, 0x14292967, 0x27b70a85, 0x2e1b2138, 0x4d2c6dfc,
-            0x53380d13, 0x650a7354, 0x766a0abb, 0x81c2c92e, 0x92722c85, 0xa2bfe8a1, 0xa81a664b,
-            0xc24b8b70, 0xc76c51a3, 0xd192e819, 0xd6990624, 0xf40e3585, 0x106aa070, 0x19a4c116,
-            0x1e376c08, 0x2748774c, 0x34b0bcb5, 0x391c0cb3, 0x4ed8aa4a, 0x5b9cca4f, 0x682e6ff3,
-            0x748f82ee, 0x78a5636f, 0x84c87814, 0x8cc70208, 0x90befffa, 0xa4506ceb, 0xbef9a3f7,
-            0xc67178f2};
-        uint32_t w[64];
-        for (int i = 0; i < 16; ++i)
-            w[i] = uint32_t(p[4 * i]) << 24 | uint32_t(p[4 * i + 1]) << 16 |
-                   uint32_t(p[4 * i + 2]) << 8 | p[4 * i + 3];
-        for (int i = 16; i < 64; ++i) {
-            const uint32_t s0 = rotr(w[i - 15], 7) ^ rotr(w[i - 15], 18) ^ (w[i - 15] >> 3);
-            const uint32_t s1 = rotr(w[i - 2], 17) ^ rotr(w[i - 2], 19) ^ (w[i - 2] >> 10);
-            w[i] = w[i - 16] + s0 + w[i - 7] + s1;
-        }
-        uint32_t a = h_[0], b = h_[1], c = h_[2], d = h_[3], e = h_[4], f = h_[5], g = h_[6],
-                 h = h_[7];
-        for (int i = 0; i < 64; ++i) {
-            const uint32_t S1 = rotr(e, 6) ^ rotr(e, 11) ^ rotr(e, 25);
-            const uint32_t ch = (e & f) ^ (~e & g);
-            const uint32_t t1 = h + S1 + ch + k[i] + w[i];
-            const uint32_t S0 = rotr(a, 2) ^ rotr(a, 13) ^ rotr(a, 22);
-            const uint32_t mj = (a & b) ^ (a & c) ^ (b & c);
-            const uint32_t t2 = S0 + mj;
-            h = g;
-            g = f;
-            f = e;
-            e = d + t1;
-            d = c;
-            c = b;
-            b = a;
-            a = t1 + t2;
-        }
-        h_[0] += a;
-        h_[1] += b;
-        h_[2] += c;
-        h_[3] += d;
-        h_[4] += e;
-        h_[5] += f;
-        h_[6] += g;
-        h_[7] += h;
-    }
-    uint32_t h_[8];
-    uint8_t buf_[64];
-    size_t fill_ = 0;
-    uint64_t total_ = 0;
-};
+using vmdsm::testutil::datasetPath;
+using vmdsm::testutil::datasetsDir;
+using vmdsm::testutil::Sha256;
 
 struct VolumeStats {
     double min = INFINITY, max = -INFINITY, mean = 0, nonZeroFraction = 0;

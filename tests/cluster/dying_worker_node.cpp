@@ -1,0 +1,48 @@
+// A test program for the lost-worker tests (tests/cluster): the `launch` and `session`
+// subcommands of vmdsm, the same code (the vmdsm_app library), with two flags of its own on
+// `session`, --test-die-rank R and --test-die-after-tiles N: worker rank R exits abruptly
+// (_exit, no goodbye, as a crashed node would) once it has rendered N tiles. It reaches the run
+// through app::setRunOptionsSeam and RunOptions::workerTick; the vmdsm program sets neither, so
+// it has no such flags. Run as `dying_worker_node launch --nodes K -- session ...
+// --test-die-rank R ...`, the launcher starts this program again for every rank.
+#include <unistd.h>
+
+#include <cstdint>
+#include <cstdio>
+#include <exception>
+
+#include <CLI/CLI.hpp>
+
+#include "app/cluster_cli.h"
+#include "app/commands.h"
+
+int main(int argc, char** argv) {
+    CLI::App app{"vmdsm launch and session with a worker that dies on purpose (tests only)"};
+    app.require_subcommand(1);
+    int exitCode = 0;
+    vmdsm::app::addLaunchCommand(app, exitCode);
+    vmdsm::app::addSessionCommand(app, exitCode);
+    int dieRank = -1;
+    uint64_t dieAfterTiles = 0;
+    CLI::App* session = app.get_subcommand("session");
+    session->add_option("--test-die-rank", dieRank, "This worker rank exits abruptly ...");
+    session->add_option("--test-die-after-tiles", dieAfterTiles, "... once it rendered N tiles");
+    vmdsm::app::setRunOptionsSeam([&dieRank, &dieAfterTiles](vmdsm::cluster::RunOptions& o) {
+        if (dieRank < 0) return;
+        o.workerTick = [rank = dieRank, after = dieAfterTiles](int r, uint64_t tiles) {
+            if (r != rank || tiles < after) return;
+            std::fprintf(stderr, "vmdsm worker %d: dying on purpose (test hook)\n", r);
+            std::fflush(stderr);
+            _exit(3);
+        };
+    });
+    try {
+        app.parse(argc, argv);
+    } catch (const CLI::ParseError& e) {
+        return app.exit(e);
+    } catch (const std::exception& e) {
+        std::fprintf(stderr, "dying_worker_node: error: %s\n", e.what());
+        return 1;
+    }
+    return exitCode;
+}
