@@ -15,6 +15,14 @@ endif()
 option(VMDSM_WERROR "Treat warnings as errors (CI)" OFF)
 option(VMDSM_BUILD_TESTS "Build the GoogleTest suites" ON)
 option(VMDSM_BUILD_BENCH "Build the benchmark programs of bench/" ON)
+# CI's sanitizer pass builds only the libraries up to render and their unit tests: the programs
+# (cluster, viewer, app) and their multi-process tests run once, in the release build.
+option(VMDSM_LIBRARIES_ONLY "Build only base..render and their unit tests (no programs)" OFF)
+set(vmdsm_folders base volume net vmdsm render cluster viewer app)
+if(VMDSM_LIBRARIES_ONLY)
+  set(vmdsm_folders base volume net vmdsm render)
+  set(VMDSM_BUILD_BENCH OFF)
+endif()
 
 include(cmake/Dependencies.cmake)
 include(cmake/Warnings.cmake)
@@ -23,18 +31,20 @@ enable_testing()
 
 # Folders are added in dependency order; a folder that does not exist yet is skipped so the
 # tree builds while pieces are under way.
-foreach(dir base volume net vmdsm render cluster viewer app)
+foreach(dir ${vmdsm_folders})
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/src/${dir}/CMakeLists.txt)
     add_subdirectory(src/${dir})
   endif()
 endforeach()
 # The DSM micro-benchmarks are a library that the `vmdsm bench-dsm` subcommand links, so they are
 # built whatever VMDSM_BUILD_BENCH says (bench/dsm/dsm_bench.h).
-add_subdirectory(bench/dsm)
+if(NOT VMDSM_LIBRARIES_ONLY)
+  add_subdirectory(bench/dsm)
+endif()
 
 if(VMDSM_BUILD_TESTS)
   add_subdirectory(tests/testutil)  # vmdsm_testutil, linked by every test binary
-  foreach(dir base volume net vmdsm render cluster viewer app)
+  foreach(dir ${vmdsm_folders})
     if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/tests/${dir}/CMakeLists.txt)
       add_subdirectory(tests/${dir})
     endif()

@@ -9,6 +9,13 @@ add_library(vmdsm_testutil STATIC ${VMDSM_TESTUTIL_SOURCES})
 target_include_directories(vmdsm_testutil PUBLIC ${PROJECT_SOURCE_DIR}/tests)
 target_link_libraries(vmdsm_testutil PUBLIC GTest::gtest Threads::Threads
   PRIVATE OpenSSL::Crypto vmdsm_warnings)
+# Without the program (VMDSM_LIBRARIES_ONLY) the path is empty and vmdsmProgram() says so, so
+# the tests that run it skip.
+if(TARGET vmdsm)
+  set(vmdsm_program "$<TARGET_FILE:vmdsm>")
+else()
+  set(vmdsm_program "")
+endif()
 target_compile_definitions(vmdsm_testutil PRIVATE
   VMDSM_DATASETS_DIR="${PROJECT_SOURCE_DIR}/../shared/datasets"
-  VMDSM_PROGRAM_PATH="$<TARGET_FILE:vmdsm>")
+  VMDSM_PROGRAM_PATH="${vmdsm_program}")
