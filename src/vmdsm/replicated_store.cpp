@@ -3,13 +3,12 @@
 #include <sys/mman.h>
 
 #include <algorithm>
-#include <atomic>
 #include <cerrno>
 #include <cstring>
-#include <mutex>
 #include <numeric>
-#include <thread>
 #include <vector>
+
+#include "base/parallel_for.h"
 
 namespace vmdsm::dsm {
 
@@ -17,27 +16,14 @@ Status fillBricksParallel(const BrickSource& source, const std::vector<uint64_t>
                           uint8_t* base, bool denseByPosition, unsigned threads) {
     if (bricks.empty()) return {};
     const uint64_t bpb = source.layout().bytesPerBrick();
-    unsigned nt = threads ? threads : std::thread::hardware_concurrency();
-    nt = std::max(1u, std::min<unsigned>(nt, unsigned(bricks.size())));
-    std::atomic<size_t> next{0};
-    std::mutex mu;
-    std::string firstError;
-    auto work = [&] {
-        for (size_t i; (i = next.fetch_add(1)) < bricks.size();) {
-            uint8_t* dst = base + (denseByPosition ? i : bricks[i]) * bpb;
-            Status s = source.fillBrick(bricks[i], dst);
-            if (!s.ok()) {
-                std::lock_guard<std::mutex> lk(mu);
-                if (firstError.empty()) firstError = s.message();
-                next = bricks.size();
-            }
-        }
-    };
-    std::vector<std::thread> ts;
-    for (unsigned t = 0; t + 1 < nt; ++t) ts.emplace_back(work);
-    work();
-    for (auto& t : ts) t.join();
-    if (!firstError.empty()) return fail(source.describe(), ": ", firstError);
+    // (`base` is the destination here, hence the qualified names.)
+    ::vmdsm::base::ParallelForOptions o;
+    o.threads = threads;
+    o.name = "fill";
+    Status st = ::vmdsm::base::parallelFor(bricks.size(), o, [&](unsigned, uint64_t i) {
+        return source.fillBrick(bricks[i], base + (denseByPosition ? i : bricks[i]) * bpb);
+    });
+    if (!st.ok()) return prefixed(st.error(), source.describe(), ": ");
     return {};
 }
 

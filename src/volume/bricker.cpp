@@ -28,6 +28,7 @@
 #endif
 
 #include "base/format.h"
+#include "base/thread_group.h"
 #include "volume/dataset_writer.h"
 #include "volume/importers/voxel_stream.h"
 #include "volume/macrocell_grid.h"
@@ -403,8 +404,20 @@ Result<MacrocellGrid> Bricker::run(VoxelStream& stream, uint64_t& mapped) {
         return {};
     };
     if (!mapMode) VMDSM_TRY(allocate());
-    std::vector<std::thread> pool;
-    for (unsigned t = 0; t < threads_; ++t) pool.emplace_back([this] { worker(); });
+    base::ThreadGroup pool("brick");
+    Status started = pool.start(threads_, [this](unsigned) -> Status {
+        worker();
+        return {};
+    });
+    if (!started) {
+        {
+            std::lock_guard lk(mu_);
+            shutdown_ = true;
+        }
+        workCv_.notify_all();
+        (void)pool.join();
+        return started.error();
+    }
 
     const uint64_t planeBytes = src_.dims[0] * src_.dims[1] * sampleSize(src_.sampleType);
     const uint64_t total = src_.dataBytes();
@@ -469,7 +482,7 @@ Result<MacrocellGrid> Bricker::run(VoxelStream& stream, uint64_t& mapped) {
         shutdown_ = true;
     }
     workCv_.notify_all();
-    for (auto& t : pool) t.join();
+    (void)pool.join();  // worker() records its own errors in error_
     for (Slab& sl : slabs_) sl.unmap();
     slabs_.clear();  // free the slabs before the commit allocates
     if (error_) return *error_;

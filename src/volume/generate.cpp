@@ -1,13 +1,9 @@
 #include "volume/generate.h"
 
 #include <algorithm>
-#include <atomic>
-#include <chrono>
-#include <mutex>
-#include <optional>
-#include <thread>
 #include <vector>
 
+#include "base/parallel_for.h"
 #include "volume/dataset_writer.h"
 
 namespace vmdsm::volume {
@@ -25,36 +21,19 @@ Result<VolumeHeader> generateDataset(const ProceduralVolume& volume, const std::
 
     const unsigned threads = std::max(1u, options.threads);
     const uint64_t total = layout.numBricks();
-    std::atomic<uint64_t> next{0}, done{0};
-    std::atomic<bool> stop{false};
-    std::mutex errorMutex;
-    std::optional<Error> firstError;  // guarded by errorMutex
-    auto work = [&]() noexcept {
-        std::vector<uint8_t> buf(layout.bytesPerBrick());
-        for (uint64_t b; !stop.load(std::memory_order_relaxed) && (b = next.fetch_add(1)) < total;) {
-            volume.fillBrick(b, buf.data());
-            Status st = (*writer)->writeBrick(b, buf.data());
-            if (!st.ok()) {
-                std::lock_guard<std::mutex> lock(errorMutex);
-                if (!firstError) firstError = st.error();
-                stop.store(true);
-                return;
-            }
-            done.fetch_add(1, std::memory_order_relaxed);
-        }
-    };
-    std::vector<std::thread> pool;
-    pool.reserve(threads);
-    for (unsigned t = 0; t < threads; ++t) pool.emplace_back(work);
-    if (options.progress) {
-        while (done.load() < total && !stop.load()) {
-            options.progress("bricks", done.load(), total);
-            std::this_thread::sleep_for(std::chrono::milliseconds(100));
-        }
-    }
-    for (auto& t : pool) t.join();
-    if (firstError) return *firstError;
-    if (options.progress) options.progress("bricks", total, total);
+    // One brick buffer per worker, allocated on first use; each brick goes to its own offset.
+    std::vector<std::vector<uint8_t>> buffers(base::parallelWorkers(total, threads));
+    base::ParallelForOptions o;
+    o.threads = threads;
+    o.name = "gen";
+    if (options.progress)
+        o.progress = [&](uint64_t d, uint64_t n) { options.progress("bricks", d, n); };
+    VMDSM_TRY(base::parallelFor(total, o, [&](unsigned w, uint64_t b) -> Status {
+        std::vector<uint8_t>& buf = buffers[w];
+        if (buf.empty()) buf.resize(layout.bytesPerBrick());
+        volume.fillBrick(b, buf.data());
+        return (*writer)->writeBrick(b, buf.data());
+    }));
 
     std::function<void(uint64_t, uint64_t)> mcProgress;
     if (options.progress)

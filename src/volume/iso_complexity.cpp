@@ -4,8 +4,10 @@
 #include <atomic>
 #include <cmath>
 #include <limits>
-#include <thread>
+#include <stdexcept>
 #include <vector>
+
+#include "base/parallel_for.h"
 
 namespace vmdsm::volume {
 
@@ -28,16 +30,16 @@ nlohmann::json IsoComplexity::toJson() const {
 
 namespace {
 
+// body(worker, i) for i in [0, n) on `threads` named threads; worker < threads indexes the
+// per-thread counts. The counts are sums, so the schedule does not change the result.
 template <typename F>
 void parallelFor(unsigned threads, uint64_t n, F&& body) {
-    std::atomic<uint64_t> next{0};
-    auto work = [&](unsigned t) {
-        for (uint64_t i; (i = next.fetch_add(1, std::memory_order_relaxed)) < n;) body(t, i);
-    };
-    std::vector<std::thread> pool;
-    for (unsigned t = 1; t < threads; ++t) pool.emplace_back(work, t);
-    work(0);
-    for (auto& th : pool) th.join();
+    base::ParallelForOptions o;
+    o.threads = threads;
+    o.name = "isocx";
+    Status st = base::parallelFor(n, o, std::forward<F>(body));
+    // Only an allocation failure can get here; the caller's thread reports it as before.
+    if (!st.ok()) throw std::runtime_error(st.message());
 }
 
 struct Counts {

@@ -1,11 +1,11 @@
 #include "volume/macrocell_grid.h"
 
 #include <algorithm>
-#include <atomic>
-#include <chrono>
 #include <cstring>
 #include <limits>
-#include <thread>
+#include <stdexcept>
+
+#include "base/parallel_for.h"
 
 namespace vmdsm::volume {
 
@@ -73,12 +73,16 @@ MacrocellGrid MacrocellGrid::build(const BrickLayout& layout, const void* data,
     const uint64_t* ty = layout.tableY();
     const uint64_t* tz = layout.tableZ();
     threads = std::max(1u, threads);
-    std::atomic<uint64_t> nextSlab{0}, doneSlabs{0};
-    auto work = [&] {
+    // One index per x-slab of macrocells; slabs write disjoint entries of level 0.
+    base::ParallelForOptions o;
+    o.threads = threads;
+    o.name = "mcgrid";
+    o.progress = progress;  // called on this thread while the workers run
+    Status st = base::parallelFor(l0.dims[0], o, [&](unsigned, uint64_t i) {
         dispatchVoxel(layout.voxelType(), [&](auto tag) {
             using T = decltype(tag);
             const T* v = static_cast<const T*>(data);
-            for (uint64_t i; (i = nextSlab.fetch_add(1)) < l0.dims[0];) {
+            {
                 const uint64_t x0 = i * c, x1 = std::min(x0 + c, dims[0] - 1);
                 for (uint64_t j = 0; j < l0.dims[1]; ++j) {
                     const uint64_t y0 = j * c, y1 = std::min(y0 + c, dims[1] - 1);
@@ -97,25 +101,11 @@ MacrocellGrid MacrocellGrid::build(const BrickLayout& layout, const void* data,
                         l0.mm[(i * l0.dims[1] + j) * l0.dims[2] + k] = MinMax{lo, hi};
                     }
                 }
-                doneSlabs.fetch_add(1);
             }
         });
-    };
-    std::vector<std::thread> pool;
-    for (unsigned t = 1; t < threads; ++t) pool.emplace_back(work);
-    if (progress) {
-        // The calling thread reports progress while helpers work, then joins in.
-        std::thread self(work);
-        while (doneSlabs.load() < l0.dims[0]) {
-            progress(doneSlabs.load(), l0.dims[0]);
-            std::this_thread::sleep_for(std::chrono::milliseconds(100));
-        }
-        self.join();
-        progress(l0.dims[0], l0.dims[0]);
-    } else {
-        work();
-    }
-    for (auto& t : pool) t.join();
+    });
+    // The body cannot fail; only a thread that could not be had would get here.
+    if (!st.ok()) throw std::runtime_error(st.message());
     g.buildUpperLevels();
     return g;
 }
