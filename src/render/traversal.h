@@ -23,9 +23,10 @@
 // coordinates (region origin + local). !A::kBatched: loadCell per cell as the walk reaches it,
 // stopping at the first crossing. A::kBatched: on entering a bottom macrocell the cells of the
 // ray's segment inside it are listed first (pretraversal) and read with one loadCells call
-// (paper §3, Figure 5, "Access Many"), then examined in order; a batched policy with
-// beginSegment()/endSegment() (the object DSM's Access Many) instead gets the segment bracketed
-// by those calls and its cells read lazily with loadCell, stopping at the first crossing.
+// (paper §3, Figure 5, "Access Many"), then examined in order; a policy that models
+// volume::SegmentAccess (the object DSM's Access Many) instead gets the segment bracketed by
+// beginSegment()/endSegment() and its cells read lazily with loadCell, stopping at the first
+// crossing.
 //
 // Ownership and threads: a Traverser belongs to one render thread. It borrows the setup, the
 // policy, the counters and the scratch buffers, which must outlive it.
@@ -405,8 +406,7 @@ template <volume::VoxelAccess A>
 template <bool kMip, class F>
 bool Traverser<A>::walkCells(const int64_t lo[3], const int64_t hi[3], double t0,
                              const double p0[3], double t1, F& on, double mipCap) {
-    constexpr bool kSegments =
-        A::kBatched && requires { access_.beginSegment(), access_.endSegment(); };
+    constexpr bool kSegments = volume::SegmentAccess<A>;  // volume/voxel_access.h
     GridDDA dda(ray_, 1, lo, hi, t0, p0, t1);
     if constexpr (!A::kBatched || kSegments) {
         // Lazily, cell by cell as the walk reaches it: none behind the first crossing is read.

@@ -279,5 +279,9 @@ private:
 static_assert(volume::VoxelAccess<ObjectAccess1<uint8_t>>);
 static_assert(volume::VoxelAccess<ObjectAccess8<uint8_t>>);
 static_assert(volume::VoxelAccess<ObjectAccessMany<uint8_t>>);
+// The renderer brackets Access Many's segments (render/traversal.h walkCells).
+static_assert(volume::SegmentAccess<ObjectAccessMany<uint8_t>>);
+static_assert(!volume::SegmentAccess<ObjectAccess1<uint8_t>>);
+static_assert(!volume::SegmentAccess<ObjectAccess8<uint8_t>>);
 
 }  // namespace vmdsm::dsm

@@ -40,6 +40,17 @@ concept VoxelAccess = requires(A a, uint64_t x, const CellCoord* cells, size_t n
     { a.voxel(x, x, x) } -> std::convertible_to<float>;
 };
 
+// The segment protocol: a batched policy that wants each ray segment inside one bottom
+// macrocell bracketed by beginSegment()/endSegment(), so it can acquire each brick of the
+// segment once, when first read, and release them at the end (the object DSM's Access Many,
+// vmdsm/object_access.h). The renderer then walks the segment lazily, cell by cell, instead of
+// listing it for one loadCells call. Brackets nest; only the outermost endSegment releases.
+template <typename A>
+concept SegmentAccess = VoxelAccess<A> && bool(A::kBatched) && requires(A a) {
+    a.beginSegment();
+    a.endSegment();
+};
+
 // The eight corners of a cell, in corner order, as base[x + y + z] for x in {x0, x1}, y in
 // {y0, y1}, z in {z0, z1}: the axis offsets (BrickLayout's per-axis tables, less the brick's
 // first voxel where base is one brick) of the cell's low and high corners. Shared by every
@@ -96,5 +107,6 @@ private:
 };
 
 static_assert(VoxelAccess<PointerAccess<uint8_t>>);
+static_assert(!SegmentAccess<PointerAccess<uint8_t>>);
 
 }  // namespace vmdsm::volume
