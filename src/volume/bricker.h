@@ -25,6 +25,11 @@
 // workers drain, and returns the error; the DatasetWriter's temporary file is removed and the
 // output path is untouched. Nothing is renamed into place until every voxel has been checked.
 //
+// Files: the memory plan (brick_memory_plan.h), the slab pipeline that reads and hands out slabs
+// (slab_pipeline.h), the brick kernel that cuts a run of bricks out of a slab and reduces its
+// macrocells (brick_kernel.h, .cpp), sample conversion (sample_conversion.h) and the header's
+// provenance block (brick_provenance.h); brickVolume (bricker.cpp) puts them together.
+//
 // Threads: brickVolume runs on the calling thread and starts/joins its own workers; the progress
 // callback is called on the calling thread only. No exception leaves a worker.
 #pragma once
@@ -38,6 +43,7 @@
 #include <nlohmann/json.hpp>
 
 #include "volume/brick_layout.h"
+#include "volume/brick_memory_plan.h"
 #include "volume/importers/import_source.h"
 #include "volume/volume_header.h"
 
@@ -48,12 +54,6 @@ struct BrickProgress {
     Phase phase = Phase::kBricking;
     uint64_t done = 0, total = 0;  // input voxel bytes bricked so far / in all
 };
-
-// The allowance for the program itself (code, libraries, stacks, allocator slack) counted in
-// every plan, so that the bound holds for the whole process's resident memory. A program that is
-// already larger (`vmdsm` maps a few hundred shared libraries) passes its own figure in
-// BrickerOptions::programBytes.
-inline constexpr uint64_t kProgramAllowance = uint64_t(24) << 20;
 
 struct BrickerOptions {
     BrickShape shape{};
@@ -72,19 +72,6 @@ struct BrickerOptions {
     nlohmann::json provenance = nlohmann::json::object();
     std::function<void(const BrickProgress&)> progress;
 };
-
-struct MemoryPlan {
-    uint64_t planes = 0;        // z-planes per slab (brickEdge, fewer if the volume is thinner)
-    uint64_t slabBytes = 0;     // one slab as stored in the input
-    unsigned slabBuffers = 0;   // 2: overlapped reading, 1: not
-    uint64_t fixedBytes = 0;    // everything else, program allowance included
-    uint64_t totalBytes() const { return slabBytes * slabBuffers + fixedBytes; }
-};
-
-// Fails (naming the input) when one slab and the fixed part exceed `budget`.
-Result<MemoryPlan> planMemory(const ImportSource& src, const BrickLayout& layout, unsigned threads,
-                              const MacrocellParams& macrocell, uint64_t budget,
-                              uint64_t programBytes = kProgramAllowance);
 
 struct BrickReport {
     VolumeHeader header;
