@@ -10,6 +10,8 @@
 
 #include "base/thread_annotations.h"
 #include "net/auth.h"
+#include "net/hello_check.h"
+#include "net/message_limits.h"
 
 namespace vmdsm::net {
 
@@ -25,6 +27,9 @@ struct AcceptedSet {
     std::vector<Fd> mesh GUARDED_BY(mu);                                   // by peer
     std::vector<std::vector<std::pair<int, Fd>>> channels GUARDED_BY(mu);  // by peer: (index, fd)
     std::vector<std::optional<PeerEntry>> registered GUARDED_BY(mu);       // rank 0: by peer
+    // By peer: its channel count once known (rank 0: its registration; others: the peer
+    // table), -1 before; what checkHello holds each Hello against (hello_check.h).
+    std::vector<int> channelCount GUARDED_BY(mu);
     size_t accepted GUARDED_BY(mu) = 0;
     size_t expected GUARDED_BY(mu) = SIZE_MAX;  // set once the peer table is known
     size_t registrations GUARDED_BY(mu) = 0;
@@ -77,7 +82,19 @@ Result<JoinedMesh> joinMesh(const ClusterConfig& cfg, const CommunicatorOptions&
         acc.mesh.resize(size_t(size));
         acc.channels.resize(size_t(size));
         acc.registered.resize(size_t(size));
+        acc.channelCount.assign(size_t(size), -1);
     }
+    // What checkHello needs, under acc.mu.
+    auto joinState = [&]() REQUIRES(acc.mu) {
+        std::vector<PeerJoinState> peers(static_cast<size_t>(size));
+        for (int p = 0; p < size; ++p) {
+            PeerJoinState& st = peers[size_t(p)];
+            st.mesh = bool(acc.mesh[size_t(p)]);
+            st.channels = acc.channelCount[size_t(p)];
+            for (const auto& e : acc.channels[size_t(p)]) st.channelIndices.push_back(uint8_t(e.first));
+        }
+        return peers;
+    };
     std::atomic<bool> acceptorQuit{false};
     std::thread acceptor([&] {
         pthread_setname_np(pthread_self(), "vmdsm-join");
@@ -108,11 +125,15 @@ Result<JoinedMesh> joinMesh(const ClusterConfig& cfg, const CommunicatorOptions&
             }
             int from = hello->fromRank;
             base::MutexLock lk(acc.mu);
+            // Authenticated, but does what it claims fit this cluster? (hello_check.h)
+            if (Status fits = checkHello(*hello, rank, size, joinState()); !fits) {
+                authFailures.fetch_add(1);
+                auto who = peerAddress(fd->get());
+                log("refused an authenticated connection from %s: %s",
+                    who ? who->toString().c_str() : "?", fits.message().c_str());
+                continue;
+            }
             if (hello->purpose == ConnectionPurpose::kMesh) {
-                if (from < rank || acc.mesh[size_t(from)]) {
-                    log("refused a second or misdirected mesh connection from rank %d", from);
-                    continue;
-                }
                 if (rank == 0) {
                     lk.unlock();
                     std::vector<std::byte> body;
@@ -122,25 +143,21 @@ Result<JoinedMesh> joinMesh(const ClusterConfig& cfg, const CommunicatorOptions&
                                      ? readPeerEntry(in)
                                      : Result<PeerEntry>(fail(h ? "expected a registration"
                                                                 : h.message()));
+                    if (entry) {
+                        if (Status ok = checkRegistration(*entry, from); !ok) entry = ok.error();
+                    }
                     if (!entry) {
                         log("rank %d did not register: %s", from, entry.message().c_str());
                         continue;
                     }
                     lk.lock();
                     acc.registered[size_t(from)] = *entry;
+                    acc.channelCount[size_t(from)] = entry->channels;
                     ++acc.registrations;
                 }
                 acc.mesh[size_t(from)] = std::move(*fd);
             } else {
-                auto& list = acc.channels[size_t(from)];
-                bool dup = std::any_of(list.begin(), list.end(), [&](const auto& e) {
-                    return e.first == hello->channelIndex;
-                });
-                if (dup) {
-                    log("refused a duplicate channel %d from rank %d", hello->channelIndex, from);
-                    continue;
-                }
-                list.emplace_back(hello->channelIndex, std::move(*fd));
+                acc.channels[size_t(from)].emplace_back(hello->channelIndex, std::move(*fd));
             }
             ++acc.accepted;
             acc.cv.notify_all();
@@ -291,9 +308,34 @@ Result<JoinedMesh> joinMesh(const ClusterConfig& cfg, const CommunicatorOptions&
         if (!peers) return peers.error();
         entries = std::move(*peers);
         size_t expected = size_t(size - 1 - rank);
-        for (int p = 0; p < size; ++p)
-            if (p != rank) expected += entries[size_t(p)].channels;
+        for (int p = 0; p < size; ++p) {
+            if (p == rank) continue;
+            if (entries[size_t(p)].channels > limits::kMaxChannelsPerPeer)
+                return fail("rank ", rank, ": the peer table gives rank ", p, " ",
+                            int(entries[size_t(p)].channels),
+                            " channels per peer, beyond the limit of ",
+                            limits::kMaxChannelsPerPeer);
+            expected += entries[size_t(p)].channels;
+        }
         base::MutexLock lk(acc.mu);
+        // Channels that arrived before the table are held to their peer's count now.
+        for (int p = 0; p < size; ++p) {
+            if (p == rank) continue;
+            acc.channelCount[size_t(p)] = entries[size_t(p)].channels;
+            PeerJoinState st;
+            st.channels = acc.channelCount[size_t(p)];
+            auto& list = acc.channels[size_t(p)];
+            for (size_t i = 0; i < list.size();) {
+                if (Status ok = checkHeldChannel(p, uint8_t(list[i].first), st); !ok) {
+                    authFailures.fetch_add(1);
+                    log("refused an authenticated connection: %s", ok.message().c_str());
+                    list.erase(list.begin() + std::ptrdiff_t(i));
+                    --acc.accepted;
+                    continue;
+                }
+                ++i;
+            }
+        }
         acc.expected = expected;
         haveTable = true;
         acc.cv.notify_all();

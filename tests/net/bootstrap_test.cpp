@@ -14,6 +14,8 @@
 
 #include "net/auth.h"
 #include "net/bootstrap.h"
+#include "net/hello_check.h"
+#include "net/message_limits.h"
 #include "net/socket.h"
 #include "net/stats.h"
 #include "testutil/files.h"
@@ -355,6 +357,79 @@ TEST(Auth, GarbageOrSilenceIsRefusedWithinTheDeadline) {
 }
 
 // ---- histogram ----
+
+// Issue 18, item 3: an authenticated Hello is held against the cluster's configuration and what
+// has arrived so far; each refusal names the field (ErrorCode::kRefused).
+TEST(HelloCheck, EveryFieldIsHeldAgainstTheCluster) {
+    auto hello = [](int from, int to, ConnectionPurpose p, int index, uint32_t size = 4) {
+        Hello h;
+        h.clusterSize = size;
+        h.fromRank = from;
+        h.toRank = to;
+        h.purpose = p;
+        h.channelIndex = uint8_t(index);
+        return h;
+    };
+    const auto M = ConnectionPurpose::kMesh, C = ConnectionPurpose::kChannel;
+    std::vector<PeerJoinState> peers(4);
+    for (auto& p : peers) p.channels = 1;  // everybody registered one channel per peer
+    struct Case {
+        const char* name;
+        Hello h;
+        int rank;
+        const char* expect;  // "" = accepted
+    };
+    const Case cases[] = {
+        {"a channel in range", hello(2, 0, C, 0), 0, ""},
+        {"a mesh connection from a higher rank", hello(3, 1, M, 0), 1, ""},
+        {"the issue's channel index 5 of 1", hello(1, 0, C, 5), 0, "channel index 5"},
+        {"a channel index beyond the limit", hello(1, 0, C, 200), 0, "beyond the limit"},
+        {"a rank beyond the size", hello(7, 0, C, 0), 0, "from rank 7"},
+        {"a negative rank", hello(-1, 0, M, 0), 0, "from rank -1"},
+        {"itself", hello(2, 2, M, 0), 2, "from rank 2"},
+        {"another cluster size", hello(1, 0, C, 0, 5), 0, "cluster of 5"},
+        {"another target", hello(1, 3, C, 0), 0, "addressed to rank 3"},
+        {"a mesh connection from a lower rank", hello(1, 2, M, 0), 2, "lower rank 1"},
+        {"a mesh connection with a channel index", hello(3, 0, M, 2), 0, "channel index 2"},
+    };
+    for (const Case& c : cases) {
+        SCOPED_TRACE(c.name);
+        Status s = checkHello(c.h, c.rank, 4, peers);
+        if (!*c.expect) {
+            EXPECT_TRUE(s) << s.message();
+            continue;
+        }
+        ASSERT_FALSE(s);
+        EXPECT_EQ(s.code(), ErrorCode::kRefused);
+        EXPECT_NE(s.message().find(c.expect), std::string::npos) << s.message();
+    }
+    // What has arrived already: a duplicate rank's second mesh connection, a second channel 0.
+    peers[3].mesh = true;
+    peers[2].channelIndices = {0};
+    Status s = checkHello(hello(3, 0, M, 0), 0, 4, peers);
+    EXPECT_NE(s.message().find("second mesh connection from rank 3"), std::string::npos)
+        << s.message();
+    s = checkHello(hello(2, 0, C, 0), 0, 4, peers);
+    EXPECT_NE(s.message().find("second channel 0 from rank 2"), std::string::npos) << s.message();
+    // Rank 0 knows every registered rank's count: a channel of an unregistered rank is refused.
+    peers[1].channels = -1;
+    s = checkHello(hello(1, 0, C, 0), 0, 4, peers);
+    EXPECT_NE(s.message().find("has not registered"), std::string::npos) << s.message();
+    // Other ranks may see a channel before the peer table: held to the limit now...
+    EXPECT_TRUE(checkHello(hello(1, 2, C, 5), 2, 4, peers));
+    EXPECT_FALSE(checkHello(hello(1, 2, C, limits::kMaxChannelsPerPeer), 2, 4, peers));
+    // ...and to the count once it is known.
+    PeerJoinState known;
+    known.channels = 1;
+    EXPECT_TRUE(checkHeldChannel(1, 0, known));
+    s = checkHeldChannel(1, 5, known);
+    EXPECT_NE(s.message().find("opens 1 channel(s)"), std::string::npos) << s.message();
+    // Registrations.
+    EXPECT_TRUE(checkRegistration(PeerEntry{"127.0.0.1", 4000, 1}, 1));
+    s = checkRegistration(PeerEntry{"127.0.0.1", 4000, 200}, 1);
+    EXPECT_NE(s.message().find("200 channels"), std::string::npos) << s.message();
+    EXPECT_FALSE(checkRegistration(PeerEntry{"", 4000, 1}, 1));
+}
 
 TEST(LatencyHistogram, BucketsAreMonotonicAndQuantilesClose) {
     int prev = -1;

@@ -11,6 +11,7 @@
 #include <cstring>
 #include <functional>
 #include <mutex>
+#include <optional>
 #include <random>
 #include <thread>
 
@@ -780,6 +781,93 @@ TEST(Communicator, UnauthenticatedConnectionsAreRefusedDuringJoin) {
     EXPECT_EQ(r0.stats().authFailures, 2u);
     std::lock_guard lk(mu);
     EXPECT_NE(logged.find("refused a connection"), std::string::npos) << logged;
+}
+
+// Issue 18, item 3: a peer that holds the secret but claims what does not fit the cluster (a
+// channel index beyond its count, a channel of a rank that has not registered, a mesh
+// connection with a channel index, a registration of 200 channels, a rank beyond the size) is
+// refused with a logged reason before it is counted, and the real ranks still join. Before,
+// the forged channel was counted towards the join and rank 0 stopped accepting one short.
+TEST(Communicator, ForgedButAuthenticatedHellosAreRefusedAndTheRealRanksJoin) {
+    SKIP_WITHOUT_IO_URING();
+    auto listener = listenOn(HostPort{"127.0.0.1", 0});
+    ASSERT_TRUE(listener);
+    auto addr = *localAddress(listener->get());
+    std::mutex mu;
+    std::string logged;
+    CommunicatorOptions o;
+    o.log = [&](std::string_view l) {
+        std::lock_guard lk(mu);
+        logged += std::string(l) + "\n";
+    };
+    o.joinTimeout = 20000ms;
+    o.handshakeTimeout = 2000ms;
+    Communicator r0(o), r1(o), r2(o);
+    ClusterConfig c[3];
+    for (int r = 0; r < 3; ++r) {
+        c[r].rank = r;
+        c[r].size = 3;
+        c[r].secret = kSecret;
+        if (r > 0) c[r].coordinator = addr;
+    }
+    c[0].listenFd = listener->release();
+    Status j0, j1, j2;
+    std::thread t0([&] { j0 = r0.join(c[0]); });
+    // Each forgery authenticates (it has the secret) and is then closed by rank 0.
+    auto forge = [&](int from, ConnectionPurpose purpose, int index,
+                     const std::optional<PeerEntry>& registration = std::nullopt) {
+        auto fd = connectTo(addr, Clock::now() + 2s);
+        ASSERT_TRUE(fd);
+        Hello h;
+        h.clusterSize = 3;
+        h.fromRank = from;
+        h.toRank = 0;
+        h.purpose = purpose;
+        h.channelIndex = uint8_t(index);
+        h.nonce = randomNonce();
+        Status s = connectHandshake(fd->get(), kSecret, h, Clock::now() + 2s);
+        if (from >= 3) {  // refused inside the handshake already
+            EXPECT_FALSE(s);
+            return;
+        }
+        ASSERT_TRUE(s) << s.message();
+        if (registration) {
+            std::vector<std::byte> body;
+            appendPeerEntry(body, *registration);
+            MessageHeader mh;
+            mh.type = wire_type::kRegister;
+            ASSERT_TRUE(writeFrame(fd->get(), mh, body, Clock::now() + 2s));
+        }
+        char b;
+        EXPECT_LE(::read(fd->get(), &b, 1), 0) << "rank 0 kept a forged connection";
+    };
+    forge(1, ConnectionPurpose::kChannel, 5);  // a channel of a rank that has not registered
+    forge(1, ConnectionPurpose::kMesh, 3);     // a mesh connection with a channel index
+    forge(2, ConnectionPurpose::kMesh, 0, PeerEntry{"127.0.0.1", 4000, 200});  // 200 channels
+    forge(9, ConnectionPurpose::kMesh, 0);     // a rank beyond the size
+    std::thread t1([&] { j1 = r1.join(c[1]); });
+    std::thread t2([&] { j2 = r2.join(c[2]); });
+    t0.join();
+    t1.join();
+    t2.join();
+    ASSERT_TRUE(j0) << j0.message();
+    ASSERT_TRUE(j1) << j1.message();
+    ASSERT_TRUE(j2) << j2.message();
+    std::thread b1([&] { EXPECT_TRUE(r1.barrier(5000ms)); });
+    std::thread b2([&] { EXPECT_TRUE(r2.barrier(5000ms)); });
+    EXPECT_TRUE(r0.barrier(5000ms));
+    b1.join();
+    b2.join();
+    EXPECT_GE(r0.stats().authFailures, 3u);
+    std::lock_guard lk(mu);
+    EXPECT_NE(logged.find("channel 5 from rank 1, which has not registered"), std::string::npos)
+        << logged;
+    EXPECT_NE(logged.find("channel index 3"), std::string::npos) << logged;
+    EXPECT_NE(logged.find("200 channels"), std::string::npos) << logged;
+    EXPECT_NE(logged.find("from rank 9"), std::string::npos) << logged;
+    r1.stop();
+    r2.stop();
+    r0.stop();
 }
 
 TEST(Communicator, WrongSecretCannotJoin) {
