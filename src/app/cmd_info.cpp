@@ -3,6 +3,7 @@
 #include <string>
 
 #include "app/commands.h"
+#include "app/dataset_input.h"
 #include "base/format.h"
 #include "volume/bricked_volume.h"
 
@@ -13,6 +14,10 @@ namespace {
 using base::formatBytes;
 
 int runInfo(const std::string& path, bool json, double iso, bool haveIso) {
+    if (Status st = checkBrickedDataset(path); !st.ok()) {  // a scan to brick gets the hint
+        std::fprintf(stderr, "vmdsm info: error: %s\n", st.message().c_str());
+        return 1;
+    }
     auto vol = volume::BrickedVolume::open(path);
     if (!vol) {
         std::fprintf(stderr, "vmdsm info: error: %s\n", vol.message().c_str());

@@ -2,6 +2,10 @@
 # subcommand; globbed so engineers adding tests never edit this file.
 file(GLOB VMDSM_APP_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
 vmdsm_add_test(app_tests ${VMDSM_APP_TESTS})
-target_link_libraries(app_tests PRIVATE vmdsm_volume)
-target_compile_definitions(app_tests PRIVATE VMDSM_BINARY="$<TARGET_FILE:vmdsm>")
+# vmdsm_viewer: render_defaults_test checks the isovalue against the viewer's Otsu threshold.
+target_link_libraries(app_tests PRIVATE vmdsm_volume vmdsm_viewer)
+target_compile_definitions(app_tests PRIVATE VMDSM_BINARY="$<TARGET_FILE:vmdsm>"
+  # install_test: `cmake --install` of this build into a temporary prefix.
+  VMDSM_BUILD_DIR="${PROJECT_BINARY_DIR}" VMDSM_CMAKE="${CMAKE_COMMAND}"
+  VMDSM_HAVE_HELP2MAN=$<BOOL:${VMDSM_HELP2MAN}>)
 add_dependencies(app_tests vmdsm)
