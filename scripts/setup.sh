@@ -11,6 +11,7 @@ PACKAGES=(
   libopenimageio-dev    # PNG / EXR output
   libgtest-dev          # unit tests
   libcli11-dev          # command line
+  help2man              # man pages from --help (cmake --install)
   nlohmann-json3-dev    # JSON headers, scenes, sessions
   zlib1g-dev            # gzip (NRRD, NIfTI .nii.gz, raw.gz)
   libtiff-dev           # TIFF stacks (vmdsm brick)

@@ -36,3 +36,6 @@ add_custom_target(vmdsm_version_header
   VERBATIM)
 add_dependencies(vmdsm vmdsm_version_header)
 target_include_directories(vmdsm PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
+
+# cmake --install: the program, its man pages and the bash completion (cmake/Install.cmake).
+include(${PROJECT_SOURCE_DIR}/cmake/Install.cmake)

@@ -17,5 +17,7 @@ void addBrickCommand(CLI::App& app, int& exitCode);
 void addViewCommand(CLI::App& app, int& exitCode);
 void addBenchDsmCommand(CLI::App& app, int& exitCode);
 void addSessionCommand(CLI::App& app, int& exitCode);
+// Hidden from --help: the bash completion script and the man pages' subcommand list.
+void addCompletionCommand(CLI::App& app, int& exitCode);
 
 }  // namespace vmdsm::app

@@ -50,6 +50,7 @@ int main(int argc, char** argv) {
     vmdsm::app::addLaunchCommand(app, exitCode);
     vmdsm::app::addNetTestCommand(app, exitCode);
     vmdsm::app::addBenchDsmCommand(app, exitCode);
+    vmdsm::app::addCompletionCommand(app, exitCode);
     for (const auto& [group, names] :
          {std::pair<const char*, std::vector<const char*>>{"Data", {"brick", "gen", "info"}},
           {"Rendering", {"render", "view", "session"}},
