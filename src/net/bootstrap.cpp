@@ -225,13 +225,26 @@ Result<ClusterConfig> resolveCluster(const BootstrapOptions& o, const Environmen
         const char* size;
         const char* name;
     };
+    // In this order: vmdsm launch; Open MPI's mpirun; MPICH's Hydra and Intel MPI's mpiexec
+    // (PMI_RANK/PMI_SIZE); a PMIx launcher (PRRTE, Open MPI 5, srun --mpi=pmix), which sets
+    // PMIX_RANK but has no standard variable for the size (a PMIx client asks its server for
+    // PMIX_JOB_SIZE), so the size is PMIX_SIZE where a launcher sets one, else the size variable
+    // of the launcher beside it; Slurm's srun.
     const EnvSource sources[] = {{env_name::kRank, env_name::kSize, "launch"},
                                  {"OMPI_COMM_WORLD_RANK", "OMPI_COMM_WORLD_SIZE", "mpirun"},
+                                 {"PMI_RANK", "PMI_SIZE", "mpiexec"},
+                                 {"PMIX_RANK", "PMIX_SIZE", "pmix"},
                                  {"PMIX_RANK", "OMPI_COMM_WORLD_SIZE", "mpirun"},
+                                 {"PMIX_RANK", "PMI_SIZE", "pmix"},
+                                 {"PMIX_RANK", "SLURM_NTASKS", "srun"},
                                  {"SLURM_PROCID", "SLURM_NTASKS", "srun"}};
+    // A rank with no size beside it: used with --size, else refused (N processes that each
+    // believed they were alone would each render everything).
+    const EnvSource* rankWithoutSize = nullptr;
     for (const auto& s : sources) {
         auto r = get(s.rank);
         auto n = get(s.size);
+        if (r && !n && !rankWithoutSize) rankWithoutSize = &s;
         if (!r || !n) continue;
         auto rv = parseInt(*r, s.rank);
         if (!rv) return rv.error();
@@ -241,6 +254,19 @@ Result<ClusterConfig> resolveCluster(const BootstrapOptions& o, const Environmen
         size = *nv;
         source = s.name;
         break;
+    }
+    if (!rank && rankWithoutSize && !o.rank) {
+        const EnvSource& s = *rankWithoutSize;
+        if (!o.size && o.hostFile.empty())
+            return fail(s.rank, " is set but no variable gives the number of processes (", s.size,
+                        s.size == std::string_view("PMIX_SIZE")
+                            ? ", OMPI_COMM_WORLD_SIZE, PMI_SIZE, SLURM_NTASKS"
+                            : "",
+                        "): pass --size N");
+        auto rv = parseInt(*get(s.rank), s.rank);
+        if (!rv) return rv.error();
+        rank = *rv;
+        source = s.name;
     }
     bool fromLauncher = source == "launch";
 

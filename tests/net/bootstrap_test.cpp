@@ -124,6 +124,55 @@ TEST(Bootstrap, MpirunAndSrunEnvironments) {
     EXPECT_EQ(e->size, 2);
 }
 
+TEST(Bootstrap, MpichIntelMpiAndPmixEnvironments) {
+    BootstrapOptions o;
+    o.secretFile = writeSecret("pmi-secret", "a-secret-of-enough-bytes");
+    o.rendezvousFile = "/shared/rdv";
+    // MPICH's Hydra and Intel MPI's mpiexec.
+    auto m = resolveCluster(o, envOf({{"PMI_RANK", "2"}, {"PMI_SIZE", "3"}}));
+    ASSERT_TRUE(m) << m.message();
+    EXPECT_EQ(m->source, "mpiexec");
+    EXPECT_EQ(m->rank, 2);
+    EXPECT_EQ(m->size, 3);
+    // PMIx: PMIX_RANK, the size from PMIX_SIZE or from the launcher that set it.
+    struct Case {
+        std::map<std::string, std::string> env;
+        const char* source;
+    };
+    const Case cases[] = {
+        {{{"PMIX_RANK", "1"}, {"PMIX_SIZE", "4"}}, "pmix"},
+        {{{"PMIX_RANK", "1"}, {"OMPI_COMM_WORLD_SIZE", "4"}}, "mpirun"},
+        {{{"PMIX_RANK", "1"}, {"PMI_SIZE", "4"}}, "pmix"},
+        {{{"PMIX_RANK", "1"}, {"SLURM_NTASKS", "4"}}, "srun"},
+        // Open MPI 5 sets its own pair and PMIX_RANK: the same rank either way.
+        {{{"PMIX_RANK", "1"}, {"OMPI_COMM_WORLD_RANK", "1"}, {"OMPI_COMM_WORLD_SIZE", "4"}},
+         "mpirun"},
+    };
+    for (const Case& c : cases) {
+        auto r = resolveCluster(o, envOf(c.env));
+        ASSERT_TRUE(r) << r.message();
+        EXPECT_EQ(r->source, c.source);
+        EXPECT_EQ(r->rank, 1);
+        EXPECT_EQ(r->size, 4);
+    }
+    // A rank alone: refused, naming what is missing, unless --size gives the size.
+    auto alone = resolveCluster(o, envOf({{"PMIX_RANK", "1"}}));
+    ASSERT_FALSE(alone);
+    EXPECT_NE(alone.message().find("PMIX_RANK is set but"), std::string::npos) << alone.message();
+    EXPECT_NE(alone.message().find("--size"), std::string::npos) << alone.message();
+    BootstrapOptions sized = o;
+    sized.size = 4;
+    auto withSize = resolveCluster(sized, envOf({{"PMI_RANK", "3"}}));
+    ASSERT_TRUE(withSize) << withSize.message();
+    EXPECT_EQ(withSize->rank, 3);
+    EXPECT_EQ(withSize->size, 4);
+    EXPECT_EQ(withSize->source, "mpiexec");
+    // A value that is not a number names its variable.
+    auto bad = resolveCluster(o, envOf({{"PMI_RANK", "two"}, {"PMI_SIZE", "3"}}));
+    ASSERT_FALSE(bad);
+    EXPECT_NE(bad.message().find("PMI_RANK"), std::string::npos) << bad.message();
+}
+
 TEST(Bootstrap, CoordinatorFlagIsWhereRankZeroListens) {
     BootstrapOptions o;
     o.secretFile = writeSecret("coord-secret", "a-secret-of-enough-bytes");
