@@ -40,6 +40,7 @@
 
 #include "app/cluster_cli.h"
 #include "app/commands.h"
+#include "app/dataset_input.h"
 #include "app/dsm_cli.h"
 #include "app/net_options.h"
 #include "base/fd_io.h"
@@ -272,6 +273,12 @@ int runView(const ViewArgs& a) {
     if (a.dataset.empty() && a.cluster.gen.empty()) {
         std::fprintf(stderr, "vmdsm view: error: give a DATASET file or --gen KIND\n");
         return 1;
+    }
+    if (!a.dataset.empty()) {  // a scan to brick gets the hint, before any server starts
+        if (Status st = checkBrickedDataset(a.dataset); !st.ok()) {
+            std::fprintf(stderr, "vmdsm view: error: %s\n", st.message().c_str());
+            return 1;
+        }
     }
     auto cfg = net::resolveCluster(a.cluster.net);
     if (!cfg) {

@@ -68,7 +68,8 @@ Status checkBrickedDataset(const std::string& path) {
     if (!readHead(path, head, err)) return fail(path, ": cannot open: ", base::errnoText(err));
     if (hasMagic(head)) return Status::Ok();
     const std::string stem = fs::path(path).stem().replace_extension().string();
-    return fail(path, ": not a bricked dataset (.vmdsm); run vmdsm brick first: vmdsm brick ",
+    return fail(path, ": not a bricked dataset (no .vmdsm magic: an unfinished or foreign file); "
+                "run vmdsm brick first: vmdsm brick ",
                 path, " -o ", stem.empty() ? "data" : stem, ".vmdsm (docs/bricking.md)");
 }
 

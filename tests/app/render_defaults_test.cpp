@@ -162,7 +162,8 @@ TEST_F(RenderDefaults, AFileThatIsNotABrickedDatasetGetsTheHint) {
     for (const std::string& args :
          {"render " + raw + " -o " + dir_.file("x.png"),
           "render --dataset " + raw + " -o " + dir_.file("x.png"),
-          "render " + dir_.file("s.json") + " -o " + dir_.file("x.png"), "info " + raw}) {
+          "render " + dir_.file("s.json") + " -o " + dir_.file("x.png"), "info " + raw,
+          "view " + raw}) {
         SCOPED_TRACE(args);
         const RunResult r = runVmdsm(dir_, args);
         EXPECT_EQ(r.status, 1);
