@@ -262,6 +262,10 @@ int runSessionCommand(const ClusterCliArgs& a, const SessionOutputs& out) {
                         (unsigned long long)sum->reissued);
             for (const auto& l : sum->lost) std::printf("  %s\n", l.c_str());
         }
+        if (sum->dropped)
+            std::printf("dropped %d frame(s) whose voxels could not all be read (written: none "
+                        "of them); the first: %s\n",
+                        sum->dropped, sum->firstDropped.c_str());
         if (last) {
             if (Status st = render::writeImage(*last, out.auxOutput, {.aux = true}); !st) {
                 std::fprintf(stderr, "vmdsm session: error: %s\n", st.message().c_str());
@@ -278,12 +282,19 @@ int runSessionCommand(const ClusterCliArgs& a, const SessionOutputs& out) {
                              {"timestep_s", sum->timestepSeconds},
                              {"mean_fps", sum->meanFps},
                              {"reissued", sum->reissued},
+                             {"dropped", sum->dropped},
                              {"lost", sum->lost},
                              {"dsm", o.dsm.describe()},
                              {"volume", o.volume.describe()},
                              {"processes", cluster->size}};
             std::ofstream f(out.summaryJson);
             f << j.dump(2) << "\n";
+        }
+        // Frames are missing from the output: a script must not take it for a whole run.
+        if (sum->dropped) {
+            std::fprintf(stderr, "vmdsm session: error: %d of %d frame(s) dropped (%s)\n",
+                         sum->dropped, sum->dropped + sum->frames, sum->firstDropped.c_str());
+            return 1;
         }
     }
     return 0;

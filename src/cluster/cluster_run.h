@@ -82,6 +82,10 @@ struct RunSummary {
     double timestepSeconds = 0;  // sum of the timestep-change phases (the CSV's timestep_s)
     double meanFps = 0;      // frames / seconds
     uint64_t reissued = 0;   // tasks re-issued after a worker was lost
+    // Frames dropped because a voxel could not be read (docs/dsm.md "Failures"; not in
+    // `frames`), and the first one's reason.
+    int dropped = 0;
+    std::string firstDropped;
     std::vector<std::string> lost;  // "rank r: reason"
     bool supervisor = false;        // this process was rank 0 (or the only one)
 };

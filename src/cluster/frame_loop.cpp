@@ -74,9 +74,10 @@ public:
         return {};
     }
 
-    // `last`: the last frame rendered (empty when an interactive feed took it).
+    // `last`: the last frame rendered (empty when an interactive feed took it or it was
+    // dropped: then nothing is written).
     Status finish(const render::Framebuffer& last) {
-        if (!o_.lastFramePath.empty())
+        if (!o_.lastFramePath.empty() && last.width() > 0)
             if (Status s = render::writeImage(last, o_.lastFramePath); !s) return s;
         return {};
     }
@@ -188,9 +189,24 @@ Result<RunSummary> frameLoop(const RunOptions& o, const OpenedVolume& v, int wor
             feed->done(std::move(done));
             return failed(e);
         }
-        if (!*complete) {
+        if (complete->end == FrameOutcome::End::kCancelled) {
             done.cancelled = true;
             feed->done(std::move(done));
+            continue;
+        }
+        if (complete->end == FrameOutcome::End::kDropped) {
+            // Never written anywhere: its image would show zeros in place of the volume.
+            if (sum.dropped++ == 0) {
+                sum.firstDropped = "frame " + std::to_string(sf.index) + ": " + complete->dropped;
+                say(false, "vmdsm: %s\n",
+                    "frame " + std::to_string(sf.index) + " dropped: " + complete->dropped);
+            } else if (!o.quiet) {
+                say(false, "vmdsm: %s\n", "frame " + std::to_string(sf.index) +
+                                               " dropped (unreadable voxels, as above)");
+            }
+            done.status = fail("frame ", sf.index, " dropped: ", complete->dropped);
+            feed->done(std::move(done));
+            fb = render::Framebuffer();  // not the last frame's image either
             continue;
         }
         rec.timestepSeconds = timestepSeconds;

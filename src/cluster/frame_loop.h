@@ -7,7 +7,10 @@
 // FrameCallback, the feed (interactive), and at the end the last-frame image.
 //
 // A frame the renderer refuses (FrameContext::create) ends a session run but only that frame of
-// an interactive one; a render error ends the run. The feed hears of every way out
+// an interactive one; a render error ends the run. A frame dropped because a voxel could not be
+// read (docs/dsm.md "Failures") goes to no sink: it is counted (RunSummary::dropped), said on
+// stderr (the first one with its reason), reported to an interactive feed as that frame's
+// error, and the run goes on with the next frame. The feed hears of every way out
 // (FrameFeed::ended) with the run's status.
 //
 // Threads: the caller's thread (the run's main thread); renderOne is called on it.
@@ -15,6 +18,7 @@
 
 #include <atomic>
 #include <functional>
+#include <string>
 #include <vector>
 
 #include "cluster/cluster_run.h"
@@ -27,13 +31,19 @@
 
 namespace vmdsm::cluster {
 
-// Renders one frame into `fb` and fills `record`; returns true for a complete frame, false for a
-// cancelled one (`cancel` set; may be null: not cancellable). `ranks` gets the rank of each
-// record.perWorker entry.
-using RenderOne = std::function<Result<bool>(const FrameParams&, const render::FrameContext&,
-                                             const std::atomic<bool>* cancel,
-                                             render::Framebuffer& fb, FrameRecord& record,
-                                             std::vector<int>& ranks)>;
+// How RenderOne's frame ended: whole (`fb` and `record` filled), cancelled (`cancel` set), or
+// dropped (some voxel could not be read; `fb` is garbage; `dropped` says why).
+struct FrameOutcome {
+    enum class End : uint8_t { kComplete, kCancelled, kDropped };
+    End end = End::kComplete;
+    std::string dropped;
+};
+
+// Renders one frame into `fb` and fills `record` (`cancel` may be null: not cancellable).
+// `ranks` gets the rank of each record.perWorker entry.
+using RenderOne = std::function<Result<FrameOutcome>(
+    const FrameParams&, const render::FrameContext&, const std::atomic<bool>* cancel,
+    render::Framebuffer& fb, FrameRecord& record, std::vector<int>& ranks)>;
 
 // `workers`: the number of workers the feed is told of (0 for one process). `v` may change
 // between frames only through its switchTimestep.

@@ -38,7 +38,7 @@ Result<RunSummary> runLocal(const RunOptions& o, OpenedVolume& v, const FrameCal
             // One process: frames are not cancellable (the renderer runs every tile).
             RenderOne one = [&](const FrameParams& fp, const render::FrameContext& fc,
                                 const std::atomic<bool>*, render::Framebuffer& fb,
-                                FrameRecord& rec, std::vector<int>& ranks) -> Result<bool> {
+                                FrameRecord& rec, std::vector<int>& ranks) -> Result<FrameOutcome> {
                 auto st = render::renderFrame<A>(pool, fc, [&](unsigned) { return makeAccess(); },
                                                  fb);
                 if (!st) return st.error();
@@ -59,7 +59,7 @@ Result<RunSummary> runLocal(const RunOptions& o, OpenedVolume& v, const FrameCal
                 rec.perWorker = {difference(now, last)};
                 ranks = {0};
                 last = now;
-                return true;
+                return FrameOutcome{};
             };
             if (dynamic_cast<const dsm::ProceduralBrickSource*>(v.source.get()))
                 v.switchTimestep = [&](int t) -> Status {

@@ -154,11 +154,18 @@ Result<ResultView> decodeResult(std::span<const std::byte> body) {
     ResultView v;
     if (!r.get(v.header)) return fail("result message: truncated header");
     if (v.header.pixelFormat > 1) return fail("result message: bad pixel format");
-    if (size_t(v.header.numTiles) * 4 + v.header.pixelBytes != r.remaining())
+    if ((v.header.flags & ~kResultUnreadable) != 0) return fail("result message: unknown flags");
+    if (v.unreadable() ? v.header.pixelBytes != 0 || v.header.reasonBytes > kMaxResultReasonBytes
+                       : v.header.reasonBytes != 0)
+        return fail("result message: an unreadable result carries a reason and no pixels");
+    if (size_t(v.header.numTiles) * 4 + v.header.pixelBytes + v.header.reasonBytes !=
+        r.remaining())
         return fail("result message: length does not match its header");
     v.tiles.resize(v.header.numTiles);
     for (auto& t : v.tiles) r.get(t);
     v.pixels = r.take(v.header.pixelBytes);
+    const auto reason = r.take(v.header.reasonBytes);
+    v.reason.assign(reinterpret_cast<const char*>(reason.data()), reason.size());
     return v;
 }
 

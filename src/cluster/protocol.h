@@ -12,7 +12,10 @@
 //                                  numbers, then the pixels of each tile, row-major inside the
 //                                  tile rectangle, in the pixel format of the frame. The header
 //                                  carries the worker's cumulative counters (WorkerCounters), so
-//                                  per-frame statistics need no extra round trip.
+//                                  per-frame statistics need no extra round trip. A task whose
+//                                  voxels could not all be read (the DSM failed: read_mark.h)
+//                                  comes back flagged kResultUnreadable, with no pixels and the
+//                                  reason as text after the tile numbers: the frame is dropped.
 //   kReady      worker -> rank 0   the worker's store and macrocells are ready (or why not: text)
 //   kPartialMc  worker -> rank 0   procedural volumes: min/max of the finest macrocell level over
 //                                  the voxels this worker owns (n MinMax pairs)
@@ -114,12 +117,18 @@ struct WorkerCounters {
 };
 static_assert(std::is_trivially_copyable_v<WorkerCounters>);
 
+// ResultHeader::flags.
+inline constexpr uint32_t kResultUnreadable = 1;  // no pixels: a voxel of the task was unreadable
+inline constexpr uint32_t kMaxResultReasonBytes = 2048;
+
 struct ResultHeader {
     uint64_t frame = 0;
     uint32_t task = 0;
     uint32_t numTiles = 0;
     uint32_t pixelFormat = 0;
-    uint32_t pixelBytes = 0;  // total bytes of pixels that follow the tile numbers
+    uint32_t pixelBytes = 0;   // total bytes of pixels that follow the tile numbers
+    uint32_t flags = 0;        // kResultUnreadable
+    uint32_t reasonBytes = 0;  // text after the tile numbers (unreadable results only)
     WorkerCounters counters;
 };
 static_assert(std::is_trivially_copyable_v<ResultHeader>);
@@ -184,6 +193,8 @@ struct ResultView {
     ResultHeader header;
     std::vector<uint32_t> tiles;
     std::span<const std::byte> pixels;
+    std::string reason;  // why an unreadable result has no pixels
+    bool unreadable() const { return header.flags & kResultUnreadable; }
 };
 Result<ResultView> decodeResult(std::span<const std::byte> body);
 

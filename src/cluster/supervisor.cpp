@@ -175,6 +175,11 @@ Result<SupervisorCore::FrameEnd> SupervisorCore::renderFrameCancellable(
             continue;
         }
         if (r->header.frame != params.frame) continue;  // a late result of an earlier frame
+        if (r->unreadable()) {
+            // Its pixels would show zeros in place of the volume: the frame cannot be had.
+            droppedReason_ = "rank " + std::to_string(e.worker) + ": " + r->reason;
+            return FrameEnd::kDropped;
+        }
         if (std::find(live_.begin(), live_.end(), e.worker) != live_.end()) {
             // Render threads snapshot and send concurrently, so snapshots may arrive out of
             // order: keep the largest of each cumulative counter (cache occupancy: the latest).

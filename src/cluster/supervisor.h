@@ -12,6 +12,11 @@
 // Cancellation (the viewer): renderFrameCancellable() stops handing out tasks once its cancel
 // flag is set and returns kCancelled; late results of that frame are dropped by frame number.
 //
+// Unreadable voxels: a result flagged kResultUnreadable (a worker's DSM could not have a brick
+// and zeros stood in for it, docs/dsm.md "Failures") drops the frame at once: kDropped, with
+// the worker's reason in droppedReason(); no further task is handed out, `out` is to be thrown
+// away, and the rest of the frame's results are dropped by frame number as after a cancel.
+//
 // Threads: renderFrame() from one thread (the owner); postResult/postLost from any thread.
 // The Send function is called on the owner's thread only.
 #pragma once
@@ -65,7 +70,7 @@ public:
     // static one) and their results are dropped by frame number, here and at the start of the
     // next frame. The per-worker counters of a cancelled frame are not consumed: the next
     // complete frame's record covers everything since the last complete one.
-    enum class FrameEnd { kComplete, kCancelled };
+    enum class FrameEnd { kComplete, kCancelled, kDropped };
     Result<FrameEnd> renderFrameCancellable(FrameParams params, int numTiles,
                                             const std::function<render::Tile(int)>& tile,
                                             render::Framebuffer& out, FrameRecord& record,
@@ -75,6 +80,8 @@ public:
     void postLost(int worker, const std::string& reason);
 
     const std::vector<int>& liveWorkers() const { return live_; }
+    // Why the last kDropped frame was dropped ("rank 2: worker 2: task 7 read voxels that …").
+    const std::string& droppedReason() const { return droppedReason_; }
     const std::vector<std::string>& lostReasons() const { return lostReasons_; }
     uint64_t reissuedTotal() const { return reissuedTotal_; }
 
@@ -95,6 +102,7 @@ private:
     std::vector<WorkerCounters> last_;  // per rank: the last counters seen
     std::vector<std::string> lostReasons_;
     uint64_t reissuedTotal_ = 0;
+    std::string droppedReason_;
     std::vector<int> affinity_;  // per task: who completed it in the last complete frame
 
     std::mutex mu_;  // guards events_

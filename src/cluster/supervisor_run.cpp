@@ -114,12 +114,18 @@ Result<RunSummary> SupervisorRun::run(const FrameCallback& onFrame) {
     }
     RenderOne one = [&](const FrameParams& p, const render::FrameContext& fc,
                         const std::atomic<bool>* cancel, render::Framebuffer& fb,
-                        FrameRecord& rec, std::vector<int>& ranks) -> Result<bool> {
+                        FrameRecord& rec, std::vector<int>& ranks) -> Result<FrameOutcome> {
         auto end = sup.renderFrameCancellable(
             p, fc.numTiles(), [&](int i) { return fc.tile(i); }, fb, rec, cancel);
         if (!end) return end.error();
         ranks = sup.liveWorkers();
-        return *end == SupervisorCore::FrameEnd::kComplete;
+        FrameOutcome out;
+        if (*end == SupervisorCore::FrameEnd::kCancelled) out.end = FrameOutcome::End::kCancelled;
+        if (*end == SupervisorCore::FrameEnd::kDropped) {
+            out.end = FrameOutcome::End::kDropped;
+            out.dropped = sup.droppedReason();
+        }
+        return out;
     };
     std::optional<TimestepChange> tsc;  // per-frame timesteps of a procedural volume
     if (procedural_ && o_.volume.gen) {

@@ -43,6 +43,9 @@ struct TaskWork {
     std::shared_ptr<const void> context;  // keeps the frame's state alive while in flight
     std::vector<std::byte> pixels;
     std::atomic<uint32_t> remaining{0};   // subtasks not yet rendered (set by submit)
+    // Set by a renderer whose voxels may not all have been the volume's (a DSM failure,
+    // vmdsm/read_mark.h); `done` sees every subtask's setting (the count above orders them).
+    std::atomic<bool> unreadable{false};
 };
 
 class ThreadRenderer {

@@ -119,11 +119,26 @@ void WorkerCore::finish(const std::shared_ptr<TaskWork>& task) {
     h.pixelFormat = uint32_t(frame->params.pixels);
     h.pixelBytes = uint32_t(task->pixels.size());
     h.counters = counters();
-    // One gather-send: header, tile numbers, pixels (the paper's sendmsg of several tiles).
+    std::string reason;
+    if (task->unreadable.load(std::memory_order_relaxed)) {
+        // Zeros stood in for a voxel of this task: its pixels must not reach the image.
+        const Status st = setup_.store ? setup_.store->status() : Status{};
+        reason = "worker " + std::to_string(setup_.rank) + ": task " + std::to_string(h.task) +
+                 " read voxels that could not be had (" +
+                 (st ? std::string("a DSM failure") : st.message()) + ")";
+        if (reason.size() > kMaxResultReasonBytes) reason.resize(kMaxResultReasonBytes);
+        h.flags = kResultUnreadable;
+        h.pixelBytes = 0;
+        h.reasonBytes = uint32_t(reason.size());
+        unreadableTasks_.fetch_add(1, std::memory_order_relaxed);
+    }
+    // One gather-send: header, tile numbers, pixels or the reason (the paper's sendmsg of
+    // several tiles).
     const net::ConstBuffer parts[] = {
         net::asBuffer(h),
         net::ConstBuffer(task->tiles.data(), task->tiles.size() * sizeof(uint32_t)),
-        net::ConstBuffer(task->pixels.data(), task->pixels.size()),
+        h.flags ? net::ConstBuffer(reason.data(), reason.size())
+                : net::ConstBuffer(task->pixels.data(), task->pixels.size()),
     };
     (void)send_(parts);  // a lost supervisor is noticed by the peer-lost callback
     tasksFinished_.fetch_add(1, std::memory_order_acq_rel);

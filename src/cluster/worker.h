@@ -12,6 +12,12 @@
 // Static schedule: onFrame() submits this worker's own tasks (staticTasks of its position among
 // the frame's live workers) with no assignment message.
 //
+// Unreadable voxels (docs/dsm.md "Failures"): each render thread takes the store's ReadMark
+// before a subtask and asks after it whether every voxel it read was the volume's
+// (vmdsm/read_mark.h). A task with any doubtful subtask is sent back without pixels, flagged
+// kResultUnreadable with the store's error, and the supervisor drops the frame: zeros standing
+// in for a brick that could not be had never reach an image.
+//
 // Threads: onFrame/onAssign from one thread at a time (the loop thread), never blocking;
 // SendResult is called on render threads and may block (Communicator::send); counters() from any
 // thread. Owns its TaskManager (stopped by stop() or the destructor).
@@ -30,6 +36,7 @@
 #include "cluster/tile_scheduler.h"
 #include "render/frame_spec.h"
 #include "render/tile_renderer.h"
+#include "vmdsm/volume_store.h"
 
 namespace vmdsm::cluster {
 
@@ -39,6 +46,9 @@ struct WorkerSetup {
     render::VolumeView view;    // the volume (grid must outlive the worker)
     unsigned threads = 1;
     uint32_t tilesPerSubtask = 1;
+    // The store the access policies read (ReadMark per subtask); null: reads cannot fail
+    // (in-process tests over plain memory). Must outlive the worker.
+    const dsm::VolumeStore* store = nullptr;
 };
 
 // Builds render::FrameSpec for one frame from the run's base and the frame's parameters.
@@ -78,6 +88,8 @@ public:
 
     WorkerCounters counters() const;
     std::string lastError() const { return tasks_.lastError(); }
+    // Tasks sent back without pixels because a voxel could not be read (since the start).
+    uint64_t unreadableTasks() const { return unreadableTasks_.load(std::memory_order_relaxed); }
     int rank() const { return setup_.rank; }
 
     // Render threads add here (cells visited).
@@ -98,6 +110,7 @@ private:
     std::shared_ptr<const WorkerFrame> frame_;
     std::atomic<uint64_t> tiles_{0}, cells_{0};
     std::atomic<uint64_t> tasksSubmitted_{0}, tasksFinished_{0};
+    std::atomic<uint64_t> unreadableTasks_{0};  // sent back flagged kResultUnreadable
 };
 
 // ---- implementation of the template part ------------------------------------------------------
@@ -107,9 +120,11 @@ namespace detail {
 template <volume::VoxelAccess A>
 class RenderThread final : public ThreadRenderer {
 public:
-    RenderThread(A access, std::atomic<uint64_t>& cells) : access_(std::move(access)), cells_(cells) {}
+    RenderThread(A access, std::atomic<uint64_t>& cells, const dsm::VolumeStore* store)
+        : access_(std::move(access)), cells_(cells), store_(store) {}
 
     void render(TaskWork& task, uint32_t begin, uint32_t end) override {
+        const dsm::ReadMark mark = store_ ? store_->readMark() : dsm::ReadMark{};
         const auto* frame = static_cast<const WorkerFrame*>(task.context.get());
         const render::FrameContext& ctx = frame->context;
         if (!renderer_) {
@@ -139,11 +154,14 @@ public:
         cells_.fetch_add(renderer_->counters().cellsVisited - cellsBefore,
                          std::memory_order_relaxed);
         if constexpr (requires(A& a) { a.flush(); }) access_.flush();
+        if (store_ && !store_->readsClean(mark))
+            task.unreadable.store(true, std::memory_order_relaxed);
     }
 
 private:
     A access_;
     std::atomic<uint64_t>& cells_;
+    const dsm::VolumeStore* store_;
     std::unique_ptr<render::TileRenderer<A>> renderer_;
     uint64_t boundFrame_ = ~uint64_t(0);
     render::Framebuffer fb_;
@@ -160,7 +178,8 @@ Result<std::unique_ptr<WorkerCore>> WorkerCore::create(const WorkerSetup& setup,
     w->send_ = std::move(send);
     WorkerCore* self = w.get();
     Status st = w->startThreads([self, makeAccess](unsigned) -> std::unique_ptr<ThreadRenderer> {
-        return std::make_unique<detail::RenderThread<A>>(makeAccess(), self->cells_);
+        return std::make_unique<detail::RenderThread<A>>(makeAccess(), self->cells_,
+                                                         self->setup_.store);
     });
     if (!st) return st.error();
     return w;

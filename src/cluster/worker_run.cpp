@@ -106,6 +106,7 @@ Result<RunSummary> WorkerRun::run() {
     ws.view = viewOf(v_);
     ws.threads = o_.threads;
     ws.tilesPerSubtask = o_.tilesPerSubtask;
+    ws.store = store->get();
     dsm::VolumeStore& storeRef = **store;
     auto dsmCounters = [&storeRef, this](WorkerCounters& c) {
         fillDsmCounters(storeRef, c);
@@ -174,9 +175,14 @@ Result<RunSummary> WorkerRun::run() {
     worker_.store(nullptr);
     (*wc)->stop();
     const std::string dsmSummary = storeRef.statsSummary();
+    const uint64_t unreadable = (*wc)->unreadableTasks();
     wc->reset();
+    // A DSM failure is not this worker's end: it went on serving its own bricks to the others
+    // and sent every task it could not read back without pixels (the frame was dropped).
     if (Status s = storeRef.status(); !s)
-        say(o_.quiet, "vmdsm worker: %s\n", s.message());
+        say(false, "vmdsm worker: %s\n",
+            "rank " + std::to_string(rank_) + ": " + s.message() + "; " +
+                std::to_string(unreadable) + " task(s) sent back without pixels");
     say(o_.quiet, "vmdsm worker: %s\n", "rank " + std::to_string(rank_) + ": " + dsmSummary);
     store->reset();
     comm_.stop();

@@ -191,13 +191,19 @@ ObjectDsm::Pin ObjectDsm::acquireSlow(uint64_t b, AccessCounters* counters) {
                 std::atomic<uint64_t>& vw = wordOf(uint32_t(victim));
                 uint8_t* dst = cache_ + uint64_t(victim) * brickBytes_;
                 Status st = fetchBrick(b, dst);
-                if (!st.ok()) {
-                    recordFailure(st.message());
-                    std::memset(dst, 0, brickBytes_);
-                }
                 stamps_[victim].store(2 * (clock_.fetch_add(1, std::memory_order_relaxed) + 1),
                                       std::memory_order_relaxed);
-                vw.fetch_and(~kLoading, std::memory_order_release);
+                if (st.ok()) {
+                    vw.fetch_and(~kLoading, std::memory_order_release);
+                } else {
+                    // Counted before the zeros are read (read_mark.h). The slot keeps no tag:
+                    // our one pin holds it until release empties it, and the next acquire of b
+                    // fails again instead of hitting a stand-in. Nobody else may touch the
+                    // word while it is loading, so a plain store of "no tag, one pin" is safe.
+                    recordFailure(st.message());
+                    std::memset(dst, 0, brickBytes_);
+                    vw.store(1, std::memory_order_release);
+                }
                 if (counters) ++counters->misses;
                 missLatency_.record(nowNs() - t0);
                 return {dst, uint32_t(victim)};
@@ -254,6 +260,7 @@ Status ObjectDsm::fetchBrick(uint64_t b, uint8_t* dst) {
 
 void ObjectDsm::recordFailure(const std::string& why) {
     failures_.fetch_add(1, std::memory_order_relaxed);
+    failureSeq_.fetch_add(1, std::memory_order_seq_cst);
     bool first = false;
     {
         std::lock_guard<std::mutex> lk(mu_);

@@ -21,7 +21,10 @@
 // Failures: as PageDsm. When the owner is gone or times out the brick comes from the source if
 // config.fallbackToSource and source->anyNodeCanFill(); otherwise the slot is filled with zeros,
 // status() becomes an error naming the brick and its owner, config.onError is called once, and
-// acquire still returns (never hangs).
+// acquire still returns (never hangs). The zeros are a stand-in for that one pin only: the slot
+// is emptied when it is released, so the next acquire of the brick fails again instead of
+// hitting zeros. Readers take a readMark() before reading and ask readsClean() after
+// (read_mark.h); the renderer drops the pixels of any task that read a stand-in.
 //
 // Threads: acquire/release/stats/status from any thread. Counters on the hit path are kept by
 // the caller (AccessCounters, one per render thread) and folded in with addCounters().
@@ -38,6 +41,7 @@
 #include "vmdsm/brick_source.h"
 #include "vmdsm/latency_histogram.h"
 #include "vmdsm/ownership_map.h"
+#include "vmdsm/read_mark.h"
 #include "vmdsm/transport.h"
 #include "volume/brick_layout.h"
 
@@ -136,6 +140,14 @@ public:
     const uint32_t* localTableZ() const { return lz_.data(); }
 
     Status status() const;
+    // read_mark.h: a mark before reading, and after the reads whether any of them may have been
+    // a zero-filled stand-in (any thread's failure since the mark counts). Any thread.
+    ReadMark readMark() const {
+        return {failureSeq_.load(std::memory_order_seq_cst), false};
+    }
+    bool readsClean(const ReadMark& mark) const {
+        return failureSeq_.load(std::memory_order_seq_cst) == mark.failures;
+    }
     void addCounters(const AccessCounters& c);
     ObjectDsmStats stats() const;
     const LatencyHistogram& missLatency() const { return missLatency_; }
@@ -209,6 +221,7 @@ private:
     AccessCounters counters_;
     std::atomic<uint64_t> fetches_{0}, fetchedBytes_{0}, replacements_{0}, slotWaits_{0},
         fallbackFills_{0}, failures_{0};
+    std::atomic<uint64_t> failureSeq_{0};  // read_mark.h: bumped by every failure, never reset
     LatencyHistogram missLatency_;
 };
 

@@ -34,6 +34,8 @@ uint64_t nowNs() {
                         .count());
 }
 
+int64_t nowMs() { return int64_t(nowNs() / 1000000); }
+
 std::string hexAddr(const void* p) {
     char b[32];
     std::snprintf(b, sizeof b, "%p", p);
@@ -190,13 +192,15 @@ void PageDsm::handlerLoop(unsigned index) noexcept {
     if (!minor) {
         buffer = static_cast<uint8_t*>(std::aligned_alloc(kPage, config_.unitBytes));
         if (!buffer) {
-            recordFailure(0, "cannot allocate the fault buffer");
+            recordFailure("cannot allocate the fault buffer");
             return;
         }
     }
     uffd_msg msgs[32];
     pollfd fds[2] = {{uffd_, POLLIN, 0}, {wakeFd_, POLLIN, 0}};
     for (;;) {
+        // Zero-filled stand-ins whose grace period is over go first (poll wakes up for them).
+        const int dueMs = stale_.load(std::memory_order_acquire) ? dropPoisoned(false) : -1;
         // Drain first: a fault is usually already queued when we are woken.
         ssize_t n = ::read(uffd_, msgs, sizeof msgs);
         if (n > 0) {
@@ -206,11 +210,11 @@ void PageDsm::handlerLoop(unsigned index) noexcept {
             continue;
         }
         if (n < 0 && errno != EAGAIN && errno != EINTR) {
-            recordFailure(0, std::string("reading the userfaultfd: ") + std::strerror(errno));
+            recordFailure(std::string("reading the userfaultfd: ") + std::strerror(errno));
             break;
         }
         fds[0].revents = fds[1].revents = 0;
-        if (::poll(fds, 2, -1) < 0 && errno != EINTR) break;
+        if (::poll(fds, 2, dueMs < 0 ? -1 : std::max(1, dueMs)) < 0 && errno != EINTR) break;
         if (fds[1].revents) break;
     }
     std::free(buffer);
@@ -234,7 +238,8 @@ void PageDsm::handleFault(uint64_t addr, uint8_t* buffer) noexcept {
             continue;
         }
         // kFetching: the fetch in flight wakes every waiter of the unit. kPresent/kPoisoned/
-        // kOwned: already resolved; waking the page is harmless and covers a late message.
+        // kOwned: already resolved; waking the page is harmless and covers a late message (a
+        // poisoned unit's reader was counted when it was zero-filled: read_mark.h).
         c_.duplicateFaults.fetch_add(1, std::memory_order_relaxed);
         if (s != kFetching)
             (void)uffd::wake(uffd_, reinterpret_cast<void*>(addr & ~(kPage - 1)), kPage);
@@ -244,8 +249,7 @@ void PageDsm::handleFault(uint64_t addr, uint8_t* buffer) noexcept {
     Status st = fillUnit(unit, buffer, &fromFallback);
     if (st.ok()) st = resolveUnit(unit, buffer);
     if (!st.ok()) {
-        recordFailure(unit, st.message());
-        state_[unit].store(kPoisoned, std::memory_order_release);
+        poisonUnit(unit, st.message());
         return;
     }
     state_[unit].store(kPresent, std::memory_order_release);
@@ -300,17 +304,73 @@ Status PageDsm::resolveUnit(uint64_t unit, const uint8_t* buffer) {
     return uffd::copy(uffd_, unitAddress(unit), buffer, config_.unitBytes);
 }
 
-void PageDsm::recordFailure(uint64_t unit, const std::string& why) {
-    c_.failures.fetch_add(1, std::memory_order_relaxed);
+void PageDsm::poisonUnit(uint64_t unit, const std::string& why) {
+    // Counted before any reader can see the zeros (read_mark.h): stale first, then the sequence
+    // (recordFailure), and status() says why before the faulting thread runs on.
+    stale_.fetch_add(1, std::memory_order_seq_cst);
+    recordFailure(why);
     // Release the faulting thread(s): zeros, never a hang.
-    if (uffd_ >= 0 && unit < numUnits_) {
-        if (config_.resolve == PageDsmConfig::Resolve::kContinue) {
-            std::memset(aliasAddress(unit), 0, config_.unitBytes);
-            (void)uffd::continueRange(uffd_, unitAddress(unit), config_.unitBytes);
-        } else {
-            (void)uffd::zeroRange(uffd_, unitAddress(unit), config_.unitBytes);
-        }
+    if (config_.resolve == PageDsmConfig::Resolve::kContinue) {
+        std::memset(aliasAddress(unit), 0, config_.unitBytes);
+        (void)uffd::continueRange(uffd_, unitAddress(unit), config_.unitBytes);
+    } else {
+        (void)uffd::zeroRange(uffd_, unitAddress(unit), config_.unitBytes);
     }
+    state_[unit].store(kPoisoned, std::memory_order_release);
+    {
+        std::lock_guard<std::mutex> lk(poisonMu_);
+        poisoned_.emplace_back(unit, nowMs());
+    }
+}
+
+int PageDsm::dropPoisoned(bool all) {
+    std::vector<uint64_t> due;
+    int nextMs = -1;
+    {
+        std::lock_guard<std::mutex> lk(poisonMu_);
+        const int64_t now = nowMs();
+        size_t i = 0;
+        for (; i < poisoned_.size(); ++i) {
+            const int64_t age = now - poisoned_[i].second;
+            if (!all && age < config_.poisonGraceMs) {
+                nextMs = int(config_.poisonGraceMs - age);
+                break;
+            }
+            due.push_back(poisoned_[i].first);
+        }
+        poisoned_.erase(poisoned_.begin(), poisoned_.begin() + std::ptrdiff_t(i));
+    }
+    std::vector<uint64_t> victims;
+    for (uint64_t u : due) {
+        uint8_t s = kPoisoned;
+        if (state_[u].compare_exchange_strong(s, kEvicting, std::memory_order_acq_rel))
+            victims.push_back(u);
+    }
+    if (!victims.empty()) {
+        std::sort(victims.begin(), victims.end());
+        zapUnits(victims);
+        for (uint64_t u : victims) state_[u].store(kAbsent, std::memory_order_release);
+    }
+    // Every unit taken off the list stops counting, also one a reload already dropped.
+    if (!due.empty()) stale_.fetch_sub(due.size(), std::memory_order_seq_cst);
+    return nextMs;
+}
+
+ReadMark PageDsm::readMark() const {
+    ReadMark m;
+    m.failures = failureSeq_.load(std::memory_order_seq_cst);  // before stale_ (read_mark.h)
+    m.stale = stale_.load(std::memory_order_seq_cst) != 0;
+    return m;
+}
+
+bool PageDsm::readsClean(const ReadMark& mark) const {
+    std::atomic_thread_fence(std::memory_order_seq_cst);  // the reads come before this load
+    return !mark.stale && failureSeq_.load(std::memory_order_seq_cst) == mark.failures;
+}
+
+void PageDsm::recordFailure(const std::string& why) {
+    c_.failures.fetch_add(1, std::memory_order_relaxed);
+    failureSeq_.fetch_add(1, std::memory_order_seq_cst);
     bool first = false;
     {
         std::lock_guard<std::mutex> lk(errorMu_);
@@ -356,6 +416,14 @@ void PageDsm::evictLocked(uint64_t targetBytes, uint64_t keep) {
 void PageDsm::dropUnits(const std::vector<uint64_t>& victimsIn) {
     std::vector<uint64_t> v = victimsIn;
     std::sort(v.begin(), v.end());
+    zapUnits(v);
+    for (uint64_t u : v) state_[u].store(kAbsent, std::memory_order_release);
+    c_.evictions.fetch_add(v.size(), std::memory_order_relaxed);
+    c_.evictedBytes.fetch_add(v.size() * config_.unitBytes, std::memory_order_relaxed);
+    c_.evictionBatches.fetch_add(1, std::memory_order_relaxed);
+}
+
+void PageDsm::zapUnits(const std::vector<uint64_t>& v) {
     const uint64_t ub = config_.unitBytes;
     for (size_t i = 0; i < v.size();) {
         size_t j = i + 1;
@@ -371,10 +439,6 @@ void PageDsm::dropUnits(const std::vector<uint64_t>& victimsIn) {
         }
         i = j;
     }
-    for (uint64_t u : v) state_[u].store(kAbsent, std::memory_order_release);
-    c_.evictions.fetch_add(v.size(), std::memory_order_relaxed);
-    c_.evictedBytes.fetch_add(v.size() * ub, std::memory_order_relaxed);
-    c_.evictionBatches.fetch_add(1, std::memory_order_relaxed);
 }
 
 void PageDsm::evictAll() {
@@ -400,6 +464,7 @@ Status PageDsm::reload(const BrickSource& source) {
                         "; reload only between frames");
     }
     evictAll();
+    (void)dropPoisoned(true);  // no reader now: the stand-ins go at once
     const bool minor = config_.resolve == PageDsmConfig::Resolve::kContinue;
     const std::vector<uint64_t> owned = owners_.ownedBricks(rank_);
     if (!owned.empty()) {
@@ -412,7 +477,7 @@ Status PageDsm::reload(const BrickSource& source) {
         if (!minor && ::mprotect(base_, bytes_, PROT_READ) != 0 && filled.ok())
             filled = fail("mprotect: ", std::strerror(errno));
         if (!filled.ok()) {
-            recordFailure(numUnits_, "refilling the owned bricks from " + filled.message());
+            recordFailure("refilling the owned bricks from " + filled.message());
             return status();
         }
     }

@@ -22,11 +22,15 @@
 //    when config.fallbackToSource and source->anyNodeCanFill(); otherwise the unit is resolved
 //    with zeros so the faulting thread is released (a thread blocked in a fault only wakes when
 //    the page is resolved), status() turns into an error naming the page, brick and owner, and
-//    config.onError is called once. The renderer checks status() after each tile/frame and
-//    throws the frame away; nothing ever waits forever.
+//    config.onError is called once. The zeros are a stand-in, never data: the unit is counted
+//    stale while they are mapped and unmapped again config.poisonGraceMs later (long enough for the
+//    woken threads to run on), so a later touch faults and fails again. Readers take a
+//    readMark() before reading and ask readsClean() after (read_mark.h); the renderer drops the
+//    pixels of any task that read a stand-in. Nothing ever waits forever.
 //
 // Unit state machine (one byte per unit, atomic): kAbsent → kFetching → kPresent → kEvicting →
-// kAbsent; kPoisoned (zero-filled after a failure) is final. Owned units are kOwned.
+// kAbsent; kFetching → kPoisoned (zero-filled after a failure) → kEvicting → kAbsent after the
+// grace period. Owned units are kOwned.
 //
 // Threads: `handlerThreads` fault-handler threads ("uffd-<rank>-<i>"), each optionally pinned to a
 // CPU; they also run eviction. data(), status(), stats() are safe from any thread. The transport
@@ -48,6 +52,7 @@
 #include "vmdsm/brick_source.h"
 #include "vmdsm/latency_histogram.h"
 #include "vmdsm/ownership_map.h"
+#include "vmdsm/read_mark.h"
 #include "vmdsm/transport.h"
 #include "volume/brick_layout.h"
 
@@ -67,6 +72,9 @@ struct PageDsmConfig {
     std::chrono::milliseconds fetchTimeout{5000};
     bool fallbackToSource = true;
     unsigned fillThreads = 0;  // start-up fill of owned bricks; 0 = hardware concurrency
+    // How long a zero-filled stand-in stays mapped before it is unmapped again: the threads it
+    // released must get to run their load first, or they would fault on it again and again.
+    int poisonGraceMs = 20;
     std::function<void(const Error&)> onError;  // first unrecoverable fault; on a handler thread
 };
 
@@ -105,6 +113,10 @@ public:
 
     // Ok, or the first unrecoverable fault ("page 0x… (brick b, unit u) owned by rank r: …").
     Status status() const;
+    // read_mark.h: take a mark before reading data(); readsClean(mark) after the reads (on the
+    // same thread) is false when any of them may have read a zero-filled stand-in. Any thread.
+    ReadMark readMark() const;
+    bool readsClean(const ReadMark& mark) const;
     PageDsmStats stats() const;
     const LatencyHistogram& faultLatency() const { return faultLatency_; }  // handler side
     void resetStats();
@@ -135,7 +147,15 @@ private:
     void insertAndMaybeEvict(uint64_t unit);
     void evictLocked(uint64_t targetBytes, uint64_t keep);
     void dropUnits(const std::vector<uint64_t>& victims);
-    void recordFailure(uint64_t unit, const std::string& why);
+    // recordFailure(why), then zero-fills `unit` to release its faulting threads, marks it
+    // kPoisoned and schedules it to be unmapped after the grace period.
+    void poisonUnit(uint64_t unit, const std::string& why);
+    // Unmaps the poisoned units older than the grace period (all of them with `all`); returns
+    // the milliseconds until the next one is due, or -1 when none is left.
+    int dropPoisoned(bool all);
+    void zapUnits(const std::vector<uint64_t>& sortedUnits);
+    // The first unrecoverable error (status(), onError); every call bumps the failure sequence.
+    void recordFailure(const std::string& why);
     Result<const uint8_t*> serve(uint64_t offset, uint64_t bytes) const;
     uint8_t* unitAddress(uint64_t unit) const { return base_ + unit * config_.unitBytes; }
     uint8_t* aliasAddress(uint64_t unit) const { return alias_ + unit * config_.unitBytes; }
@@ -167,6 +187,14 @@ private:
     mutable std::mutex errorMu_;  // guards error_
     std::string error_;
     std::atomic<bool> failed_{false};
+
+    // The read-mark state (read_mark.h): failureSeq_ counts failures, never reset; stale_
+    // counts poisoned units still mapped (zeros). poisonMu_ guards poisoned_: (unit, the
+    // steady-clock ms it was zero-filled), oldest first.
+    std::atomic<uint64_t> failureSeq_{0};
+    std::atomic<uint64_t> stale_{0};
+    std::mutex poisonMu_;
+    std::vector<std::pair<uint64_t, int64_t>> poisoned_;
 
     struct Counters {
         std::atomic<uint64_t> faults{0}, duplicateFaults{0}, fetches{0}, fetchedBytes{0},

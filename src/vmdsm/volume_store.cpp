@@ -56,6 +56,18 @@ Status VolumeStore::status() const {
     return {};
 }
 
+ReadMark VolumeStore::readMark() const {
+    if (page_) return page_->readMark();
+    if (object_) return object_->readMark();
+    return {};
+}
+
+bool VolumeStore::readsClean(const ReadMark& mark) const {
+    if (page_) return page_->readsClean(mark);
+    if (object_) return object_->readsClean(mark);
+    return true;
+}
+
 nlohmann::json VolumeStore::statsJson() const {
     nlohmann::json j;
     j["mode"] = std::string(modeName(options_.mode));

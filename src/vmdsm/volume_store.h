@@ -11,7 +11,9 @@
 //           // in each render thread: auto access = makeAccess(); renderTile(access, …);
 //       });
 //   });
-//   if (!store->status().ok()) … // a brick could not be had: drop the frame, report
+//   // around each piece of work (a task): were all its voxels the volume's? (read_mark.h)
+//   const dsm::ReadMark mark = store->readMark();  … render …
+//   if (!store->readsClean(mark)) … // a brick could not be had: drop the pixels, report status()
 //
 // Construction order: create the store before starting threads that might fork, and after the
 // transport can carry requests (for NetTransport: after Communicator::join, because peers may
@@ -61,6 +63,10 @@ public:
     ReplicatedStore* replicated() const { return replicated_.get(); }
 
     Status status() const;
+    // read_mark.h: a mark before reading, and whether every voxel read since (by this thread)
+    // was the volume's; always clean for the replicated store, which cannot fail.
+    ReadMark readMark() const;
+    bool readsClean(const ReadMark& mark) const;
     // A new version of the volume in every mode (the next timestep of a procedural source,
     // same layout): page DSM drops every remote unit and refills the owned bricks, object DSM
     // invalidates every cache slot and refills the resident set, replicated refills everything

@@ -15,10 +15,13 @@
 #include <filesystem>
 #include <functional>
 #include <fstream>
+#include <map>
 #include <sstream>
 #include <string>
 #include <thread>
 #include <vector>
+
+#include <nlohmann/json.hpp>
 
 #include "image_compare.h"
 #include "net/event_loop.h"
@@ -145,6 +148,61 @@ TEST_F(ClusterSession, AWorkerKilledMidSessionIsReplacedAndEveryFrameIsWhole) {
     ASSERT_EQ(f.size(), ref.size());
     for (size_t i = 0; i < f.size(); ++i)
         EXPECT_TRUE(f[i].data == ref[i].data) << "frame " << i << " differs after the kill";
+}
+
+// docs/dsm.md "Failures" (issue 18, item 1): with --no-fallback, a brick whose owner is gone
+// cannot be had, and no voxel standing in for it may reach an image. Rank 2 dies mid-session;
+// the others keep a one-brick cache, so they must ask for its bricks again later and cannot.
+// Every frame written must equal the clean run's frame of the same name, every other frame
+// must be counted as dropped in the summary, and the run must not claim success.
+TEST_F(ClusterSession, NoFallbackNeverWritesAFrameWithAnUnreadableVoxelInAnyMode) {
+    auto refRun = run(session(1, "ref", {"--dsm", "replicated"}), std::chrono::seconds(60),
+                      (dir_ / "ref.log").string());
+    ASSERT_EQ(refRun.status, 0) << refRun.output;
+    std::map<std::string, vmdsm::render::Image> ref;
+    for (const auto& e : fs::directory_iterator(dir_ / "ref"))
+        ref[e.path().filename().string()] = vmdsm::testing::readImageOrFail(e.path());
+    ASSERT_EQ(ref.size(), 4u);
+    keepGoing_ = true;
+    launcher_ = VMDSM_DYING_WORKER_NODE_PATH;
+    const std::vector<std::pair<std::string, std::vector<std::string>>> modes = {
+        {"page", {"--dsm", "page", "--cache-bytes", "32k"}},
+        {"page4k", {"--dsm", "page", "--page", "4k", "--cache-bytes", "32k"}},
+        {"object1", {"--dsm", "object", "--access", "1", "--cache-bytes", "32k"}},
+        {"object8", {"--dsm", "object", "--access", "8", "--cache-bytes", "32k"}},
+        {"objectmany", {"--dsm", "object", "--access", "many", "--cache-bytes", "32k"}},
+    };
+    for (const auto& [name, args] : modes) {
+        SCOPED_TRACE(name);
+        std::vector<std::string> extra = args;
+        for (const char* a : {"--no-fallback", "--tiles-per-task", "2", "--test-die-rank", "2",
+                              "--test-die-after-tiles", "16", "--fetch-timeout-ms", "3000"})
+            extra.push_back(a);
+        extra.push_back("--summary-file");
+        extra.push_back((dir_ / (name + ".json")).string());
+        auto r = run(session(4, name, extra), std::chrono::seconds(120),
+                     (dir_ / (name + ".log")).string());
+        EXPECT_NE(r.output.find("dying on purpose"), std::string::npos) << r.output;
+        int written = 0;
+        for (const auto& e : fs::directory_iterator(dir_ / name)) {
+            const std::string f = e.path().filename().string();
+            ASSERT_TRUE(ref.count(f)) << f;
+            auto img = vmdsm::testing::readImageOrFail(e.path());
+            EXPECT_TRUE(img.data == ref[f].data) << f << " was written with unreadable voxels";
+            ++written;
+        }
+        std::ifstream sf(dir_ / (name + ".json"));
+        ASSERT_TRUE(sf.good()) << "no summary file\n" << r.output;
+        const auto summary = nlohmann::json::parse(sf);
+        const int dropped = summary.value("dropped", -1);
+        EXPECT_EQ(summary.value("frames", -1), written) << r.output;
+        EXPECT_EQ(written + dropped, 4) << r.output;
+        EXPECT_GE(dropped, 1) << "the lost bricks were never needed again?\n" << r.output;
+        // Frames are missing: the session fails (rank 0's status under --keep-going) and says why.
+        EXPECT_EQ(r.status, 1) << r.output;
+        EXPECT_NE(r.output.find("dropped"), std::string::npos) << r.output;
+        EXPECT_NE(r.output.find("owned by rank 2"), std::string::npos) << r.output;
+    }
 }
 
 TEST_F(ClusterSession, AnUnreachableWorkerIsNamed) {

@@ -282,6 +282,50 @@ TEST(ObjectDsm, OwnerGoneWithoutFallbackReportsTheBrickAndOwner) {
     c.hub.setDown(1, false);
 }
 
+// docs/dsm.md "Failures": the zeros a failed miss returns are for that one pin only. Every later
+// acquire of the brick fails again (and says so through the read mark) instead of hitting a
+// zero-filled slot as if it held the brick, through every access pattern and associativity.
+template <typename Access>
+void expectEveryReadOfALostBrickIsCaught(ObjectDsm& d) {
+    Access a(d);
+    volume::CellCorners c{};
+    const volume::CellCoord cell{40, 3, 3};  // inside brick 1 (owned by the lost rank 1)
+    for (int round = 0; round < 3; ++round) {
+        const uint64_t failuresBefore = d.stats().failures;
+        const ReadMark m = d.readMark();
+        a.loadCells(&cell, 1, &c);
+        a.flush();
+        EXPECT_EQ(c.v[0], 0.0f);
+        EXPECT_FALSE(d.readsClean(m)) << "round " << round << ": zeros read as the volume";
+        EXPECT_GT(d.stats().failures, failuresBefore) << "round " << round;
+    }
+    // The owned brick stays readable, and clean.
+    const ReadMark m = d.readMark();
+    const volume::CellCoord own{3, 3, 3};
+    a.loadCells(&own, 1, &c);
+    a.flush();
+    EXPECT_EQ(c.v[0], float(oracleValue(3, 3, 3)));
+    EXPECT_TRUE(d.readsClean(m));
+}
+
+TEST(ObjectDsm, AZeroFilledSlotIsNeverReadAsDataAgain) {
+    auto l = makeLayout({96, 32, 32});  // 3 bricks: ranks 0 and 1 (round-robin), 0 owns 0 and 2
+    for (unsigned assoc : {1u, 4u}) {
+        ObjectDsmConfig cfg;
+        cfg.fallbackToSource = false;
+        cfg.assoc = assoc;
+        cfg.cacheBytes = 4 * l.bytesPerBrick();
+        ObjCluster c(l, 2, cfg);
+        ASSERT_EQ(c.dsm.size(), 2u);
+        c.hub.setDown(1, true);
+        SCOPED_TRACE("assoc " + std::to_string(assoc));
+        expectEveryReadOfALostBrickIsCaught<ObjectAccess1<uint8_t>>(*c.dsm[0]);
+        expectEveryReadOfALostBrickIsCaught<ObjectAccess8<uint8_t>>(*c.dsm[0]);
+        expectEveryReadOfALostBrickIsCaught<ObjectAccessMany<uint8_t>>(*c.dsm[0]);
+        c.hub.setDown(1, false);
+    }
+}
+
 TEST(OwnershipMap, RoundRobinAndSlabCoverEveryBrickOnce) {
     for (auto kind : {OwnershipKind::kRoundRobin, OwnershipKind::kSlab}) {
         auto m = OwnershipMap::create(kind, 103, 4, 1).value();

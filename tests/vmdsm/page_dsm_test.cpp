@@ -172,6 +172,62 @@ TEST(PageDsm, OwnerGoneWithoutFallbackGivesAClearErrorNotAHang) {
     c.hub.setHung(1, false);
 }
 
+// docs/dsm.md "Failures": the zeros that release a faulting thread are a stand-in, never data.
+// A reader's mark says so for the reads that saw them, the stand-in is unmapped after the grace
+// period, and the next touch faults and fails again instead of reading zeros as if they were
+// the volume (before, the poisoned unit stayed mapped and later reads were silently zeros).
+class PageDsmStandIn : public ::testing::TestWithParam<PageDsmConfig::Resolve> {};
+
+TEST_P(PageDsmStandIn, AZeroFilledUnitIsNeverReadAsDataAgain) {
+    SKIP_WITHOUT_UFFD();
+    auto l = makeLayout({64, 32, 32});  // 2 bricks: rank 0 owns brick 0, rank 1 brick 1
+    PageDsmConfig cfg;
+    cfg.fallbackToSource = false;
+    cfg.resolve = GetParam();
+    cfg.fetchTimeout = std::chrono::milliseconds(200);
+    cfg.poisonGraceMs = 500;  // long enough for the checks below on a busy machine
+    Cluster c(l, 2, cfg);
+    ASSERT_EQ(c.dsm.size(), 2u);
+    PageDsm& d = *c.dsm[0];
+    volume::PointerAccess<uint8_t> a(l, d.data());
+    // Reads of owned data are clean.
+    ReadMark m = d.readMark();
+    EXPECT_EQ(a.voxel(3, 4, 5), float(oracleValue(3, 4, 5)));
+    EXPECT_TRUE(d.readsClean(m));
+
+    c.hub.setDown(1, true);
+    m = d.readMark();
+    EXPECT_EQ(a.voxel(40, 0, 0), 0.0f);  // brick 1: the owner is gone, zeros stand in
+    EXPECT_FALSE(d.readsClean(m));
+    // While the stand-in is mapped every new mark is stale: a read now could see it.
+    m = d.readMark();
+    EXPECT_TRUE(m.stale);
+    EXPECT_FALSE(d.readsClean(m));
+
+    // After the grace period the stand-in is gone: a fresh mark is clean again...
+    const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(5);
+    while (d.readMark().stale && std::chrono::steady_clock::now() < until)
+        std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    m = d.readMark();
+    ASSERT_FALSE(m.stale) << "the zero-filled unit was never unmapped";
+    EXPECT_EQ(a.voxel(3, 4, 5), float(oracleValue(3, 4, 5)));
+    EXPECT_TRUE(d.readsClean(m));
+    // ...and touching the lost brick again faults and fails again (at once: the owner is known
+    // to have failed), so that read is not clean either.
+    const uint64_t failuresBefore = d.stats().failures;
+    m = d.readMark();
+    const auto t0 = std::chrono::steady_clock::now();
+    EXPECT_EQ(a.voxel(41, 1, 1), 0.0f);
+    EXPECT_LT(std::chrono::steady_clock::now() - t0, std::chrono::milliseconds(150));
+    EXPECT_FALSE(d.readsClean(m));
+    EXPECT_EQ(d.stats().failures, failuresBefore + 1);
+    c.hub.setDown(1, false);
+}
+
+INSTANTIATE_TEST_SUITE_P(CopyAndContinue, PageDsmStandIn,
+                         ::testing::Values(PageDsmConfig::Resolve::kCopy,
+                                           PageDsmConfig::Resolve::kContinue));
+
 TEST(PageDsm, OwnerGoneWithFallbackFillsFromTheSource) {
     SKIP_WITHOUT_UFFD();
     auto l = makeLayout({64, 64, 32});
