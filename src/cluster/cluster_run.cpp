@@ -9,6 +9,7 @@
 #include <string>
 
 #include "cluster/local_run.h"
+#include "cluster/macrocell_exchange.h"
 #include "cluster/opened_volume.h"
 #include "cluster/protocol.h"
 #include "cluster/supervisor_run.h"
@@ -28,10 +29,11 @@ namespace {
 // Registers the role's handlers and peer-lost callback on `comm`, joins the cluster, and on a
 // failed join names whom this rank was waiting for.
 template <class Role>
-Status joinAs(Role& role, net::Communicator& comm, const net::ClusterConfig& cluster) {
+Status joinAs(Role& role, net::Communicator& comm, const net::ClusterConfig& cluster,
+              const RunMessageSizes& sizes) {
     const int rank = cluster.rank;
     const bool isSupervisor = rank == 0;
-    if (Status s = registerTypes(comm, role.handlers()); !s) return s.error();
+    if (Status s = registerTypes(comm, role.handlers(), sizes); !s) return s.error();
     comm.onPeerLost([&role](int peer, std::string_view why) { role.onPeerLost(peer, why); });
     if (Status s = comm.join(cluster); !s) {
         // A join that timed out waiting for peers names them itself (with their host-file
@@ -69,17 +71,20 @@ Result<RunSummary> runCluster(const net::ClusterConfig& cluster, const RunOption
     net::Communicator comm(copt);
     auto transport = dsm::NetTransport::create(comm, uint32_t(v.layout().bytesPerBrick()));
     if (!transport) return transport.error();
+    // The macrocell messages carry this volume's finest level, no more (net/message_limits.h).
+    RunMessageSizes sizes;
+    sizes.levelBytes = emptyFinestLevel(v.layout().dims(), v.mc).size() * sizeof(volume::MinMax);
     // The role's handlers run on the Communicator's loop thread: stop it before the role goes
     // (run() stops it on its own ways out; a failed join or start-up may not have).
     Result<RunSummary> out = fail("no run");
     if (cluster.rank == 0) {
         SupervisorRun sup(cluster, o, v, comm);
-        Status joined = joinAs(sup, comm, cluster);
+        Status joined = joinAs(sup, comm, cluster, sizes);
         out = joined ? sup.run(onFrame) : Result<RunSummary>(joined.error());
         comm.stop();
     } else {
         WorkerRun worker(cluster, o, v, comm, **transport);
-        Status joined = joinAs(worker, comm, cluster);
+        Status joined = joinAs(worker, comm, cluster, sizes);
         out = joined ? worker.run() : Result<RunSummary>(joined.error());
         comm.stop();
     }

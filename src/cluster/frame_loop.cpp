@@ -170,7 +170,11 @@ Result<RunSummary> frameLoop(const RunOptions& o, const OpenedVolume& v, int wor
             feed->done(std::move(done));
             continue;
         }
-        auto ctx = render::FrameContext::create(frameSpecFor(o.base, p), view);
+        p.tilesPerTask = o.schedule.tilesPerTask;  // as the supervisor will send it
+        // What the workers would refuse (net/message_limits.h) is refused here, with the limit.
+        Status fits = checkFrameLimits(p);
+        auto ctx = fits ? render::FrameContext::create(frameSpecFor(o.base, p), view)
+                        : Result<render::FrameContext>(fits.error());
         if (!ctx) {
             Error e = fail(feedName, ": frame ", sf.index, ": ", ctx.message());
             if (sessionFeed) return failed(e);

@@ -119,15 +119,52 @@ Result<FrameParams> decodeFrame(std::span<const std::byte> body) {
         p.look = std::move(look);
     }
     if (!r.get(n)) return fail("frame message: truncated");
-    if (n > 65536 || r.remaining() != size_t(n) * 4) return fail("frame message: bad worker list");
+    if (n > net::limits::kMaxFrameWorkers)
+        return fail(ErrorCode::kInvalidArgument, "frame message: ", n,
+                    " workers, beyond the limit of ", net::limits::kMaxFrameWorkers,
+                    " (kMaxFrameWorkers)");
+    if (r.remaining() != size_t(n) * 4) return fail("frame message: bad worker list");
     p.camera.projection = render::Projection(proj);
     p.pixels = PixelFormat(pixels);
+    // Before anything is sized by it.
+    if (Status s = checkFrameLimits(p); !s) return prefixed(s.error(), "frame message: ");
     p.workers.resize(n);
     for (auto& w : p.workers) r.get(w);
-    if (p.width == 0 || p.height == 0 || p.width > 65536 || p.height > 65536 || p.tileSize == 0 ||
-        p.tilesPerTask == 0)
-        return fail("frame message: bad image geometry");
     return p;
+}
+
+uint64_t tilesOfFrame(const FrameParams& p) {
+    if (p.tileSize == 0) return 0;
+    return ((uint64_t(p.width) + p.tileSize - 1) / p.tileSize) *
+           ((uint64_t(p.height) + p.tileSize - 1) / p.tileSize);
+}
+
+Status checkFrameLimits(const FrameParams& p) {
+    namespace L = net::limits;
+    const auto over = [](const char* what, uint64_t v, uint64_t limit, const char* name) {
+        return fail(ErrorCode::kInvalidArgument, what, " ", v, " is beyond the limit of ", limit,
+                    " (", name, ", net/message_limits.h)");
+    };
+    if (p.width == 0 || p.height == 0 || p.tileSize == 0 || p.tilesPerTask == 0)
+        return fail(ErrorCode::kInvalidArgument, "bad image geometry: ", p.width, "x", p.height,
+                    ", tile ", p.tileSize, ", ", p.tilesPerTask, " tile(s) per task");
+    if (p.width > L::kMaxImageSide)
+        return over("image width", p.width, L::kMaxImageSide, "kMaxImageSide");
+    if (p.height > L::kMaxImageSide)
+        return over("image height", p.height, L::kMaxImageSide, "kMaxImageSide");
+    const uint64_t pixels = uint64_t(p.width) * p.height;
+    if (pixels > L::kMaxImagePixels)
+        return over("image of pixels", pixels, L::kMaxImagePixels, "kMaxImagePixels");
+    if (p.tileSize > L::kMaxTileSide)
+        return over("tile size", p.tileSize, L::kMaxTileSide, "kMaxTileSide");
+    if (tilesOfFrame(p) > L::kMaxTilesPerFrame)
+        return over("tile count", tilesOfFrame(p), L::kMaxTilesPerFrame, "kMaxTilesPerFrame");
+    if (p.tilesPerTask > L::kMaxTilesPerTask)
+        return over("tiles per task", p.tilesPerTask, L::kMaxTilesPerTask, "kMaxTilesPerTask");
+    const uint64_t taskPixels = uint64_t(p.tilesPerTask) * p.tileSize * p.tileSize;
+    if (taskPixels > L::kMaxTaskPixels)
+        return over("pixels per task", taskPixels, L::kMaxTaskPixels, "kMaxTaskPixels");
+    return {};
 }
 
 std::vector<std::byte> encodeAssign(uint64_t frame, const std::vector<uint32_t>& tasks) {
@@ -143,6 +180,10 @@ Result<AssignMsg> decodeAssign(std::span<const std::byte> body) {
     AssignMsg a;
     uint32_t n = 0;
     if (!r.get(a.frame) || !r.get(n)) return fail("assign message: truncated");
+    if (n > net::limits::kMaxAssignTasks)
+        return fail(ErrorCode::kInvalidArgument, "assign message: ", n,
+                    " tasks, beyond the limit of ", net::limits::kMaxAssignTasks,
+                    " (kMaxAssignTasks)");
     if (r.remaining() != size_t(n) * 4) return fail("assign message: bad length");
     a.tasks.resize(n);
     for (auto& t : a.tasks) r.get(t);
@@ -154,6 +195,10 @@ Result<ResultView> decodeResult(std::span<const std::byte> body) {
     ResultView v;
     if (!r.get(v.header)) return fail("result message: truncated header");
     if (v.header.pixelFormat > 1) return fail("result message: bad pixel format");
+    if (v.header.numTiles > net::limits::kMaxTilesPerTask)
+        return fail(ErrorCode::kInvalidArgument, "result message: ", v.header.numTiles,
+                    " tiles, beyond the limit of ", net::limits::kMaxTilesPerTask,
+                    " (kMaxTilesPerTask)");
     if ((v.header.flags & ~kResultUnreadable) != 0) return fail("result message: unknown flags");
     if (v.unreadable() ? v.header.pixelBytes != 0 || v.header.reasonBytes > kMaxResultReasonBytes
                        : v.header.reasonBytes != 0)
@@ -195,7 +240,12 @@ Result<TimestepMsg> decodeTimestepMsg(std::span<const std::byte> body) {
     return m;
 }
 
-Status registerTypes(net::Communicator& comm, const Handlers& h) {
+Status registerTypes(net::Communicator& comm, const Handlers& h, const RunMessageSizes& sizes) {
+    if (sizes.levelBytes + 64 > net::kMaxBodyLimit)
+        return fail("a finest macrocell level of ", sizes.levelBytes,
+                    " bytes is beyond the message layer's limit of ", net::kMaxBodyLimit);
+    const uint32_t level = uint32_t(sizes.levelBytes);
+    const uint32_t tsLevel = uint32_t(sizes.levelBytes + 64);  // behind the timestep header
     struct T {
         net::MessageType type;
         const char* name;
@@ -207,12 +257,12 @@ Status registerTypes(net::Communicator& comm, const Handlers& h) {
         {msg::kAssign, "cluster.assign", kMaxAssignBody, &h.assign},
         {msg::kResult, "cluster.result", kMaxResultBody, &h.result},
         {msg::kReady, "cluster.ready", 4096, &h.ready},
-        {msg::kPartialMc, "cluster.mc-partial", kMaxMcBody, &h.partialMc},
-        {msg::kFullMc, "cluster.mc-full", kMaxMcBody, &h.fullMc},
+        {msg::kPartialMc, "cluster.mc-partial", level, &h.partialMc},
+        {msg::kFullMc, "cluster.mc-full", level, &h.fullMc},
         {msg::kShutdown, "cluster.shutdown", 64, &h.shutdown},
         {msg::kTimestep, "cluster.timestep", 64, &h.timestep},
-        {msg::kTimestepMc, "cluster.timestep-mc", kMaxMcBody, &h.timestepMc},
-        {msg::kTimestepGrid, "cluster.timestep-grid", kMaxMcBody, &h.timestepGrid},
+        {msg::kTimestepMc, "cluster.timestep-mc", tsLevel, &h.timestepMc},
+        {msg::kTimestepGrid, "cluster.timestep-grid", tsLevel, &h.timestepGrid},
         {msg::kTimestepDone, "cluster.timestep-done", 4096, &h.timestepDone},
     };
     for (const T& t : types) {

@@ -42,6 +42,7 @@
 #include <vector>
 
 #include "net/communicator.h"
+#include "net/message_limits.h"
 #include "render/camera.h"
 #include "render/frame_spec.h"
 #include "render/framebuffer.h"
@@ -73,7 +74,7 @@ void unpackPixel(PixelFormat f, const std::byte* in, render::Pixel& p);
 
 // What an interactive frame (the viewer) changes beyond camera, isovalue and image size; a frame
 // without it renders with the run's base FrameSpec as it is (sessions).
-inline constexpr uint32_t kMaxFrameLights = 8;
+inline constexpr uint32_t kMaxFrameLights = net::limits::kMaxFrameLights;
 struct FrameLook {
     uint8_t mode = 0;                   // render::Mode
     uint32_t effects = 0;               // render::effect bits (surface effects; kMip comes from mode)
@@ -119,7 +120,7 @@ static_assert(std::is_trivially_copyable_v<WorkerCounters>);
 
 // ResultHeader::flags.
 inline constexpr uint32_t kResultUnreadable = 1;  // no pixels: a voxel of the task was unreadable
-inline constexpr uint32_t kMaxResultReasonBytes = 2048;
+inline constexpr uint32_t kMaxResultReasonBytes = net::limits::kMaxResultReasonBytes;
 
 struct ResultHeader {
     uint64_t frame = 0;
@@ -178,7 +179,16 @@ private:
 };
 
 std::vector<std::byte> encodeFrame(const FrameParams& p);
+// Checks every field that sizes what a worker allocates (net/message_limits.h).
 Result<FrameParams> decodeFrame(std::span<const std::byte> body);
+
+// The image and task geometry of a frame against net/message_limits.h: width and height
+// (kMaxImageSide), their product (kMaxImagePixels), the tile edge (kMaxTileSide), tiles per
+// frame and per task, the pixels of one task (kMaxTaskPixels). Ok, or an
+// ErrorCode::kInvalidArgument error naming the limit.
+Status checkFrameLimits(const FrameParams& p);
+// Tiles of a frame of this geometry (ceil(w / tile) · ceil(h / tile)), without overflow.
+uint64_t tilesOfFrame(const FrameParams& p);
 
 std::vector<std::byte> encodeAssign(uint64_t frame, const std::vector<uint32_t>& tasks);
 struct AssignMsg {
@@ -198,17 +208,23 @@ struct ResultView {
 };
 Result<ResultView> decodeResult(std::span<const std::byte> body);
 
-// Upper bounds registered with the Communicator.
+// Upper bounds registered with the Communicator (from net/message_limits.h).
 inline constexpr uint32_t kMaxFrameBody = 64 * 1024;
-inline constexpr uint32_t kMaxAssignBody = 1 << 20;
-inline constexpr uint32_t kMaxResultBody = 256u << 20;
-inline constexpr uint32_t kMaxMcBody = 768u << 20;
+inline constexpr uint32_t kMaxAssignBody = 12 + 4 * net::limits::kMaxAssignTasks;
+inline constexpr uint32_t kMaxResultBody =
+    uint32_t(sizeof(ResultHeader) + 4 * net::limits::kMaxTilesPerTask +
+             net::limits::kMaxTaskPixels * sizeof(render::Pixel));
+static_assert(kMaxResultReasonBytes <= net::limits::kMaxTaskPixels * sizeof(render::Pixel));
 
-// Registers every type above on `comm` (both sides must). Handlers may be empty for types this
-// rank only sends.
 struct Handlers {
     net::Handler frame, assign, result, ready, partialMc, fullMc, shutdown;
     net::Handler timestep, timestepMc, timestepGrid, timestepDone;
+};
+
+// The sizes of this run's messages that depend on its volume: the finest macrocell level
+// (kPartialMc, kFullMc, and behind the timestep header kTimestepMc, kTimestepGrid).
+struct RunMessageSizes {
+    uint64_t levelBytes = 0;
 };
 
 // The timestep phase's bodies: a header (phase id, timestep) and a payload (MinMax pairs for
@@ -221,6 +237,8 @@ struct TimestepMsg {
 std::vector<std::byte> encodeTimestepMsg(uint64_t phase, int32_t timestep,
                                          std::span<const std::byte> payload = {});
 Result<TimestepMsg> decodeTimestepMsg(std::span<const std::byte> body);
-Status registerTypes(net::Communicator& comm, const Handlers& h);
+// Registers every type above on `comm` (both sides must), with the macrocell messages bounded
+// by `sizes`. Handlers may be empty for types this rank only sends.
+Status registerTypes(net::Communicator& comm, const Handlers& h, const RunMessageSizes& sizes);
 
 }  // namespace vmdsm::cluster

@@ -1,7 +1,10 @@
 #include "cluster/worker.h"
 
+#include <algorithm>
 #include <chrono>
 #include <thread>
+
+#include "net/message_limits.h"
 
 namespace vmdsm::cluster {
 
@@ -56,7 +59,7 @@ Status WorkerCore::onFrame(std::span<const std::byte> body) {
             if (ws[i] != setup_.rank) continue;
             const uint32_t n = numTasks(uint32_t(frame->context.numTiles()),
                                         frame->params.tilesPerTask);
-            submitTasks(frame, staticTasks(n, uint32_t(i), uint32_t(ws.size())));
+            VMDSM_TRY(submitTasks(frame, staticTasks(n, uint32_t(i), uint32_t(ws.size()))));
         }
     }
     return {};
@@ -73,14 +76,40 @@ Status WorkerCore::onAssign(std::span<const std::byte> body) {
     if (!frame || frame->params.frame != a->frame)
         return fail("worker ", setup_.rank, ": tasks for frame ", a->frame,
                     " but the current frame is ", frame ? frame->params.frame : 0);
-    submitTasks(frame, a->tasks);
-    return {};
+    // Every task number must be one of the frame's, once (net/message_limits.h).
+    const uint32_t n = numTasks(uint32_t(frame->context.numTiles()), frame->params.tilesPerTask);
+    std::vector<uint32_t> sorted = a->tasks;
+    std::sort(sorted.begin(), sorted.end());
+    if (!sorted.empty() && sorted.back() >= n)
+        return fail(ErrorCode::kInvalidArgument, "worker ", setup_.rank, ": task ", sorted.back(),
+                    " of frame ", a->frame, " is beyond its ", n, " tasks");
+    if (std::adjacent_find(sorted.begin(), sorted.end()) != sorted.end())
+        return fail(ErrorCode::kInvalidArgument, "worker ", setup_.rank, ": task ",
+                    *std::adjacent_find(sorted.begin(), sorted.end()),
+                    " is assigned twice in one message");
+    return submitTasks(frame, a->tasks);
 }
 
-void WorkerCore::submitTasks(const std::shared_ptr<const WorkerFrame>& frame,
-                             const std::vector<uint32_t>& tasks) {
+Status WorkerCore::submitTasks(const std::shared_ptr<const WorkerFrame>& frame,
+                               const std::vector<uint32_t>& tasks) {
     const uint32_t numTiles = uint32_t(frame->context.numTiles());
     const size_t bpp = bytesPerPixel(frame->params.pixels);
+    // The result buffers these tasks need, against what this worker may hold at once.
+    uint64_t bytes = 0;
+    for (uint32_t t : tasks) {
+        const TaskRange r = taskRange(t, frame->params.tilesPerTask, numTiles);
+        for (uint32_t i = 0; i < r.numTiles; ++i) {
+            const render::Tile tile = frame->context.tile(int(r.firstTile + i));
+            bytes += uint64_t(tile.x1 - tile.x0) * uint64_t(tile.y1 - tile.y0) * bpp;
+        }
+    }
+    const uint64_t held = heldBytes_.load(std::memory_order_relaxed);
+    if (held + bytes > setup_.maxHeldBytes)
+        return fail(ErrorCode::kInvalidArgument, "worker ", setup_.rank, ": ", tasks.size(),
+                    " task(s) of frame ", frame->params.frame, " need ", bytes,
+                    " bytes of results on top of the ", held, " held, beyond the limit of ",
+                    setup_.maxHeldBytes, " (kMaxQueuedTaskBytes)");
+    heldBytes_.fetch_add(bytes, std::memory_order_relaxed);
     for (uint32_t t : tasks) {
         const TaskRange r = taskRange(t, frame->params.tilesPerTask, numTiles);
         auto work = std::make_shared<TaskWork>();
@@ -97,6 +126,7 @@ void WorkerCore::submitTasks(const std::shared_ptr<const WorkerFrame>& frame,
         tasksSubmitted_.fetch_add(1, std::memory_order_acq_rel);
         tasks_.submit(std::move(work));
     }
+    return {};
 }
 
 WorkerCounters WorkerCore::counters() const {
@@ -141,6 +171,7 @@ void WorkerCore::finish(const std::shared_ptr<TaskWork>& task) {
                 : net::ConstBuffer(task->pixels.data(), task->pixels.size()),
     };
     (void)send_(parts);  // a lost supervisor is noticed by the peer-lost callback
+    heldBytes_.fetch_sub(task->pixels.size(), std::memory_order_relaxed);
     tasksFinished_.fetch_add(1, std::memory_order_acq_rel);
 }
 

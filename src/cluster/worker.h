@@ -49,6 +49,8 @@ struct WorkerSetup {
     // The store the access policies read (ReadMark per subtask); null: reads cannot fail
     // (in-process tests over plain memory). Must outlive the worker.
     const dsm::VolumeStore* store = nullptr;
+    // Result buffers held at once (net/message_limits.h; tests lower it).
+    uint64_t maxHeldBytes = net::limits::kMaxQueuedTaskBytes;
 };
 
 // Builds render::FrameSpec for one frame from the run's base and the frame's parameters.
@@ -72,10 +74,12 @@ public:
                                                       SendResult send);
     ~WorkerCore();
 
-    // A kFrame body. Errors (bad message, bad camera) are returned and logged by the caller;
-    // the frame's tasks are then rendered as background (the supervisor validated the frame, so
-    // this only happens with a mismatched build).
+    // A kFrame body. Errors (bad message, bad camera, a size beyond net/message_limits.h) are
+    // returned and logged by the caller, and the frame's tasks are not rendered (the supervisor
+    // validated the frame, so this only happens with a mismatched build or a forged message).
     Status onFrame(std::span<const std::byte> body);
+    // A kAssign body: refused when a task is not one of the current frame's, is listed twice,
+    // or its result buffers would go beyond kMaxQueuedTaskBytes.
     Status onAssign(std::span<const std::byte> body);
     void stop();
 
@@ -98,8 +102,10 @@ public:
 private:
     explicit WorkerCore(const WorkerSetup& s) : setup_(s) {}
     Status startThreads(TaskManager::ThreadFactory factory);
-    void submitTasks(const std::shared_ptr<const WorkerFrame>& frame,
-                     const std::vector<uint32_t>& tasks);
+    // Refused (nothing submitted) when the tasks' result buffers would take the bytes held
+    // beyond setup_.maxHeldBytes (net::limits::kMaxQueuedTaskBytes).
+    Status submitTasks(const std::shared_ptr<const WorkerFrame>& frame,
+                       const std::vector<uint32_t>& tasks);
     void finish(const std::shared_ptr<TaskWork>& task);
 
     WorkerSetup setup_;
@@ -111,6 +117,7 @@ private:
     std::atomic<uint64_t> tiles_{0}, cells_{0};
     std::atomic<uint64_t> tasksSubmitted_{0}, tasksFinished_{0};
     std::atomic<uint64_t> unreadableTasks_{0};  // sent back flagged kResultUnreadable
+    std::atomic<uint64_t> heldBytes_{0};        // result buffers of tasks submitted, not sent
 };
 
 // ---- implementation of the template part ------------------------------------------------------

@@ -1,7 +1,10 @@
 #include "vmdsm/net_transport.h"
 
 #include <cstring>
+#include <string>
 #include <thread>
+
+#include "net/message_limits.h"
 
 namespace vmdsm::dsm {
 
@@ -16,7 +19,11 @@ static_assert(sizeof(RequestBody) == 16);
 Result<std::unique_ptr<NetTransport>> NetTransport::create(net::Communicator& comm,
                                                            uint32_t maxReplyBytes,
                                                            net::MessageType typeBase) {
-    std::unique_ptr<NetTransport> t(new NetTransport(comm, typeBase));
+    if (maxReplyBytes == 0 || maxReplyBytes > net::limits::kMaxBrickRequestBytes)
+        return fail(ErrorCode::kInvalidArgument, "brick transport: replies of ", maxReplyBytes,
+                    " bytes (one brick) are outside 1..", net::limits::kMaxBrickRequestBytes,
+                    " (kMaxBrickRequestBytes)");
+    std::unique_ptr<NetTransport> t(new NetTransport(comm, typeBase, maxReplyBytes));
     NetTransport* self = t.get();
     VMDSM_TRY(comm.registerType(typeBase, "dsm-brick-request", sizeof(RequestBody),
                                 [self](const net::Message& m) { self->onRequest(m); }));
@@ -45,6 +52,12 @@ void NetTransport::onRequest(const net::Message& m) {
     }
     RequestBody req;
     std::memcpy(&req, m.body.data(), sizeof req);
+    if (req.bytes > maxReplyBytes_) {  // before anything is looked up or queued for it
+        (void)comm_.replyError(m.from, "brick request of " + std::to_string(req.bytes) +
+                                           " bytes, beyond the limit of one brick (" +
+                                           std::to_string(maxReplyBytes_) + " bytes)");
+        return;
+    }
     std::shared_ptr<ServeFn> serve;
     {
         std::lock_guard<std::mutex> lk(serveMu_);

@@ -10,6 +10,10 @@
 // kernel wakes the faulting handler itself); it ends on the reply, the owner's error, the
 // timeout, or the owner's connection closing.
 //
+// Limits (net/message_limits.h): a request for more than maxReplyBytes (one brick) or
+// kMaxBrickRequestBytes is answered with an error naming the limit, before the serve function
+// sees it; create() refuses a maxReplyBytes beyond kMaxBrickRequestBytes.
+//
 // Lifetime: create() before Communicator::join() (types must be registered first); fetch and
 // setServer after join. setServer({}) waits for a request being served to finish, so a DSM can
 // be destroyed while peers still ask (they get "not serving").
@@ -46,11 +50,13 @@ public:
     uint64_t requestsServed() const { return served_.load(); }
 
 private:
-    NetTransport(net::Communicator& comm, net::MessageType base) : comm_(comm), base_(base) {}
+    NetTransport(net::Communicator& comm, net::MessageType base, uint32_t maxReplyBytes)
+        : comm_(comm), base_(base), maxReplyBytes_(maxReplyBytes) {}
     void onRequest(const net::Message& m);
 
     net::Communicator& comm_;
     net::MessageType base_;
+    uint32_t maxReplyBytes_;
     std::mutex serveMu_;  // guards serve_ (never held while serving)
     std::shared_ptr<ServeFn> serve_;
     std::atomic<uint64_t> served_{0};

@@ -8,6 +8,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <functional>
 #include <map>
 #include <mutex>
 #include <set>
@@ -518,6 +519,139 @@ TEST(InProcessCluster, EveryWorkerLostFailsTheFrameInsteadOfHanging) {
     auto fb = c.render(c.params(1, 100));
     EXPECT_FALSE(fb);
     EXPECT_LT(std::chrono::steady_clock::now() - t0, std::chrono::seconds(5));
+}
+
+// ---- message limits (net/message_limits.h; issue 18, item 4) ---------------------------------
+
+// Every field that sizes what a worker allocates is refused beyond its stated limit, by name,
+// before anything is allocated (the frame of 16384² with 4096-pixel tiles once took 3.5 GB).
+TEST(MessageLimits, FrameFieldsBeyondTheirLimitsAreRefusedByName) {
+    FrameParams ok;
+    ok.frame = 1;
+    ok.width = 64;
+    ok.height = 48;
+    ok.tileSize = 16;
+    ok.tilesPerTask = 4;
+    ok.workers = {1, 2};
+    ASSERT_TRUE(decodeFrame(encodeFrame(ok)));
+    struct Case {
+        const char* name;
+        std::function<void(FrameParams&)> forge;
+        const char* expect;
+    };
+    const Case cases[] = {
+        {"width", [](FrameParams& p) { p.width = net::limits::kMaxImageSide + 1; },
+         "kMaxImageSide"},
+        {"height", [](FrameParams& p) { p.height = net::limits::kMaxImageSide + 1; },
+         "kMaxImageSide"},
+        {"pixels", [](FrameParams& p) { p.width = p.height = 8192; }, "kMaxImagePixels"},
+        {"the issue's frame",
+         [](FrameParams& p) {
+             p.width = p.height = 16384;
+             p.tileSize = 4096;
+         },
+         "kMaxImagePixels"},
+        {"tile", [](FrameParams& p) { p.tileSize = net::limits::kMaxTileSide + 1; },
+         "kMaxTileSide"},
+        {"tiles",
+         [](FrameParams& p) {
+             p.width = p.height = 4096;
+             p.tileSize = 1;
+         },
+         "kMaxTilesPerFrame"},
+        {"tiles per task",
+         [](FrameParams& p) { p.tilesPerTask = net::limits::kMaxTilesPerTask + 1; },
+         "kMaxTilesPerTask"},
+        {"task pixels",
+         [](FrameParams& p) {
+             p.tileSize = 1024;
+             p.tilesPerTask = 8;
+         },
+         "kMaxTaskPixels"},
+        {"workers",
+         [](FrameParams& p) { p.workers.assign(net::limits::kMaxFrameWorkers + 1, 1); },
+         "kMaxFrameWorkers"},
+    };
+    for (const Case& c : cases) {
+        SCOPED_TRACE(c.name);
+        FrameParams p = ok;
+        c.forge(p);
+        auto d = decodeFrame(encodeFrame(p));
+        ASSERT_FALSE(d);
+        EXPECT_EQ(d.error().code, ErrorCode::kInvalidArgument);
+        EXPECT_NE(d.message().find(c.expect), std::string::npos) << d.message();
+    }
+}
+
+TEST(MessageLimits, AssignAndResultCountsBeyondTheirLimitsAreRefused) {
+    Writer a;  // a forged header claiming more task numbers than may come
+    a.put(uint64_t(1));
+    a.put(uint32_t(net::limits::kMaxAssignTasks + 1));
+    auto da = decodeAssign(a.bytes());
+    ASSERT_FALSE(da);
+    EXPECT_NE(da.message().find("kMaxAssignTasks"), std::string::npos) << da.message();
+    EXPECT_LE(12 + 4 * size_t(net::limits::kMaxAssignTasks), size_t(kMaxAssignBody));
+
+    ResultHeader h;
+    h.numTiles = net::limits::kMaxTilesPerTask + 1;
+    Writer r;
+    r.put(h);
+    for (uint32_t i = 0; i < h.numTiles; ++i) r.put(i);
+    auto dr = decodeResult(r.bytes());
+    ASSERT_FALSE(dr);
+    EXPECT_NE(dr.message().find("kMaxTilesPerTask"), std::string::npos) << dr.message();
+    // The largest legal result fits the registered bound.
+    EXPECT_GE(size_t(kMaxResultBody), sizeof(ResultHeader) + 4 * net::limits::kMaxTilesPerTask +
+                                          net::limits::kMaxTaskPixels * sizeof(render::Pixel));
+}
+
+TEST(MessageLimits, AWorkerRefusesTasksThatAreNotTheFramesOrWouldHoldTooMuch) {
+    InProcessCluster c(1, 1, Schedule::kDynamic, 4);
+    const double iso = c.pv->defaultIsovalue();
+    FrameParams p = c.params(1, iso);
+    p.tilesPerTask = 4;
+    WorkerCore& w = *c.workers.at(1);
+    ASSERT_TRUE(w.onFrame(encodeFrame(p)));
+    const uint32_t n = numTasks(uint32_t(tilesOfFrame(p)), p.tilesPerTask);
+    Status s = w.onAssign(encodeAssign(1, {0, n}));
+    ASSERT_FALSE(s);
+    EXPECT_NE(s.message().find("beyond its " + std::to_string(n) + " tasks"), std::string::npos)
+        << s.message();
+    s = w.onAssign(encodeAssign(1, {2, 1, 2}));
+    ASSERT_FALSE(s);
+    EXPECT_NE(s.message().find("task 2 is assigned twice"), std::string::npos) << s.message();
+
+    // A worker that may hold 1000 bytes of results refuses a task of 4 tiles of 8² full pixels.
+    WorkerSetup ws;
+    ws.rank = 5;
+    ws.base = c.base;
+    ws.view = c.view;
+    ws.maxHeldBytes = 1000;
+    const auto* L = &c.pv->layout();
+    const uint8_t* d = c.data.data();
+    using A = InProcessCluster::A;
+    std::atomic<int> sent{0};
+    auto small = WorkerCore::create<A>(ws, [L, d] { return A(*L, d); }, {},
+                                       [&](std::span<const net::ConstBuffer>) -> Status {
+                                           ++sent;
+                                           return {};
+                                       });
+    ASSERT_TRUE(small) << small.message();
+    p.pixels = PixelFormat::kFull;
+    ASSERT_TRUE((*small)->onFrame(encodeFrame(p)));
+    s = (*small)->onAssign(encodeAssign(1, {0}));
+    ASSERT_FALSE(s);
+    EXPECT_NE(s.message().find("kMaxQueuedTaskBytes"), std::string::npos) << s.message();
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    EXPECT_EQ(sent.load(), 0) << "a refused task was rendered";
+    // What fits is taken: 1 tile of RGB (8² · 12 bytes = 768).
+    p.pixels = PixelFormat::kRgbF;
+    p.frame = 2;
+    p.tilesPerTask = 1;
+    ASSERT_TRUE((*small)->onFrame(encodeFrame(p)));
+    EXPECT_TRUE((*small)->onAssign(encodeAssign(2, {0})));
+    EXPECT_TRUE((*small)->waitIdle(std::chrono::milliseconds(5000)));
+    EXPECT_EQ(sent.load(), 1);
 }
 
 }  // namespace
