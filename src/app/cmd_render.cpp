@@ -31,7 +31,7 @@
 #include "app/deprecated_alias.h"
 #include "render/image_io.h"
 #include "render/scene.h"
-#include "render/tile_renderer.h"
+#include "cluster/render_instances.h"
 #include "viewer/frame_source.h"
 #include "volume/bricked_volume.h"
 

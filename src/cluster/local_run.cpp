@@ -6,7 +6,7 @@
 #include "cluster/frame_loop.h"
 #include "cluster/timestep_change.h"
 #include "render/thread_pool.h"
-#include "render/tile_renderer.h"
+#include "cluster/render_instances.h"
 #include "vmdsm/local_transport.h"
 #include "vmdsm/procedural_source.h"
 #include "vmdsm/volume_store.h"

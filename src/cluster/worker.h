@@ -35,7 +35,7 @@
 #include "cluster/task_manager.h"
 #include "cluster/tile_scheduler.h"
 #include "render/frame_spec.h"
-#include "render/tile_renderer.h"
+#include "cluster/render_instances.h"
 #include "vmdsm/volume_store.h"
 
 namespace vmdsm::cluster {

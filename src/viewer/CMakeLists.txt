@@ -19,9 +19,5 @@ add_custom_command(
 add_library(vmdsm_viewer ${VMDSM_VIEWER_SOURCES} ${VMDSM_VIEWER_ASSETS_CPP})
 target_include_directories(vmdsm_viewer PUBLIC ${PROJECT_SOURCE_DIR}/src)
 target_link_libraries(vmdsm_viewer
-  PUBLIC vmdsm_volume vmdsm_render nlohmann_json::nlohmann_json Threads::Threads
+  PUBLIC vmdsm_volume vmdsm_render vmdsm_cluster nlohmann_json::nlohmann_json Threads::Threads
   PRIVATE Boost::headers JPEG::JPEG PkgConfig::OIIO vmdsm_warnings)
-# The distributed renderer plugs in the same way once it exists (see frame_source.h).
-if(TARGET vmdsm_cluster)
-  target_link_libraries(vmdsm_viewer PUBLIC vmdsm_cluster)
-endif()

@@ -8,7 +8,7 @@
 #include <glm/geometric.hpp>
 
 #include "render/framebuffer.h"
-#include "render/tile_renderer.h"
+#include "cluster/render_instances.h"
 #include "volume/voxel_access.h"
 
 namespace vmdsm::viewer {
