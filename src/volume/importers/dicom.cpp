@@ -248,24 +248,13 @@ void putSample(uint8_t* out, SampleType t, int64_t v) {
 }
 
 // Decodes slice after slice (in z order) into one plane of the series' sample type.
-class DicomDecoder final : public ByteSource {
+class DicomDecoder final : public PlaneByteSource {
 public:
-    explicit DicomDecoder(std::shared_ptr<const Series> s) : s_(std::move(s)) {}
-
-    Result<uint64_t> readSome(void* dst, uint64_t n) override {
-        if (pos_ == plane_.size()) {
-            if (next_ == s_->slices.size()) return uint64_t(0);
-            VMDSM_TRY(decode(s_->slices[next_++]));
-            pos_ = 0;
-        }
-        const uint64_t k = std::min<uint64_t>(n, plane_.size() - pos_);
-        std::memcpy(dst, plane_.data() + pos_, k);
-        pos_ += k;
-        return k;
-    }
-    uint64_t inputBytes() const override { return input_; }
+    explicit DicomDecoder(std::shared_ptr<const Series> s)
+        : PlaneByteSource(s->slices.size()), s_(std::move(s)) {}
 
 private:
+    Status decodePlane(size_t i) override { return decode(s_->slices[i]); }
     Status decode(const SliceHeader& h) {
         DcmFileFormat ff;
         OFCondition c = ff.loadFile(h.file.c_str());
@@ -342,9 +331,6 @@ private:
     }
 
     std::shared_ptr<const Series> s_;
-    std::vector<uint8_t> plane_;
-    uint64_t pos_ = 0, input_ = 0;
-    size_t next_ = 0;
 };
 
 // The series' files: a directory's regular non-hidden files (a DICOMDIR in it is used instead

@@ -208,26 +208,15 @@ struct Stack {
 };
 
 // Decodes the stack page by page.
-class TiffDecoder final : public ByteSource {
+class TiffDecoder final : public PlaneByteSource {
 public:
     explicit TiffDecoder(std::shared_ptr<const Stack> stack)
-        : st_(std::move(stack)),
+        : PlaneByteSource(stack->slices.size()),
+          st_(std::move(stack)),
           planeBytes_(uint64_t(st_->first.width) * st_->first.height * sampleSize(st_->first.type)) {}
 
-    Result<uint64_t> readSome(void* dst, uint64_t n) override {
-        if (pos_ == plane_.size()) {
-            if (next_ == st_->slices.size()) return uint64_t(0);
-            VMDSM_TRY(decode(st_->slices[next_++]));
-            pos_ = 0;
-        }
-        const uint64_t k = std::min<uint64_t>(n, plane_.size() - pos_);
-        std::memcpy(dst, plane_.data() + pos_, k);
-        pos_ += k;
-        return k;
-    }
-    uint64_t inputBytes() const override { return input_; }
-
 private:
+    Status decodePlane(size_t i) override { return decode(st_->slices[i]); }
     Status open(const Slice& s) {
         if (file_.get() && openFile_ == s.file) return {};
         auto f = TiffFile::open(st_->files[s.file]);
@@ -288,9 +277,7 @@ private:
 
     std::shared_ptr<const Stack> st_;
     uint64_t planeBytes_;
-    std::vector<uint8_t> plane_, tile_;
-    uint64_t pos_ = 0, input_ = 0;
-    size_t next_ = 0;
+    std::vector<uint8_t> tile_;
     TiffFile file_;
     uint32_t openFile_ = 0;
 };
