@@ -43,6 +43,14 @@ FileBrickSource::~FileBrickSource() {
     if (fd_ >= 0) ::close(fd_);
 }
 
+std::optional<BrickSource::FileExtent> FileBrickSource::fileExtent() const {
+    // The writer puts the data on a page boundary (volume_header.h); a file that does not is
+    // still read, only not mapped.
+    const uint64_t page = uint64_t(::sysconf(_SC_PAGESIZE));
+    if (fd_ < 0 || dataOffset_ % page != 0) return std::nullopt;
+    return FileExtent{fd_, dataOffset_};
+}
+
 Status FileBrickSource::fillBrick(uint64_t b, void* dst) const {
     return fillRange(b, 0, dst, layout_.bytesPerBrick());
 }

@@ -10,6 +10,7 @@
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <string>
 
 #include "volume/brick_layout.h"
@@ -31,10 +32,21 @@ public:
     // True when any node can fill any brick from this source by itself (a readable file on a
     // shared file system, a generator): then a fault whose owner is gone is filled from here.
     virtual bool anyNodeCanFill() const = 0;
+
+    // Where the bricks lie in one file, brick b at `offset` + b·bytesPerBrick (offset page
+    // aligned), so that a reader can map them instead of copying them: the replicated store
+    // does, and every process on a machine then reads the same page-cache copy. nullopt: the
+    // bricks exist only as fillBrick's output (a generator). The descriptor stays the source's.
+    struct FileExtent {
+        int fd = -1;
+        uint64_t offset = 0;
+    };
+    virtual std::optional<FileExtent> fileExtent() const { return std::nullopt; }
 };
 
 // Reads bricks from a bricked dataset file (volume/volume_header.h) with pread. Only the header
-// is parsed at open; the data is never mapped, so an owner touches only its own bricks.
+// is parsed at open; the source itself never maps the data, so an owner touches only its own
+// bricks (the replicated store maps the whole file through fileExtent()).
 class FileBrickSource final : public BrickSource {
 public:
     static Result<std::unique_ptr<FileBrickSource>> open(const std::string& path);
@@ -45,6 +57,7 @@ public:
     Status fillRange(uint64_t b, uint64_t offset, void* dst, uint64_t bytes) const override;
     std::string describe() const override { return "file " + path_; }
     bool anyNodeCanFill() const override { return true; }
+    std::optional<FileExtent> fileExtent() const override;
     const std::string& path() const { return path_; }
 
 private:

@@ -31,17 +31,38 @@ Result<std::unique_ptr<ReplicatedStore>> ReplicatedStore::create(const BrickSour
                                                                  unsigned fillThreads) {
     std::unique_ptr<ReplicatedStore> s(new ReplicatedStore(source.layout()));
     s->bytes_ = s->layout_.totalBytes();
-    void* p = ::mmap(nullptr, s->bytes_, PROT_READ | PROT_WRITE,
-                     MAP_PRIVATE | MAP_ANONYMOUS | MAP_NORESERVE, -1, 0);
-    if (p == MAP_FAILED)
-        return fail("replicated store: mapping ", s->bytes_, " bytes: ", std::strerror(errno));
-    s->data_ = static_cast<uint8_t*>(p);
-    std::vector<uint64_t> all(s->layout_.numBricks());
-    std::iota(all.begin(), all.end(), uint64_t(0));
-    Status st = fillBricksParallel(source, all, s->data_, false, fillThreads);
-    if (!st.ok()) return fail("replicated store: filling from ", st.message());
-    (void)::mprotect(s->data_, s->bytes_, PROT_READ);
+    VMDSM_TRY(s->mapOrFill(source, fillThreads));
     return s;
+}
+
+Status ReplicatedStore::mapOrFill(const BrickSource& source, unsigned fillThreads) {
+    if (const auto ext = source.fileExtent()) {
+        // MAP_SHARED, read-only: the page cache's pages themselves, one copy per machine.
+        void* p = ::mmap(nullptr, bytes_, PROT_READ, MAP_SHARED, ext->fd, off_t(ext->offset));
+        if (p != MAP_FAILED) {
+            unmap();
+            data_ = static_cast<uint8_t*>(p);
+            fileMapped_ = true;
+            return {};
+        }
+        // A file system that cannot map: fill a copy instead, as for a generator.
+    }
+    if (fileMapped_) unmap();
+    if (!data_) {
+        void* p = ::mmap(nullptr, bytes_, PROT_READ | PROT_WRITE,
+                         MAP_PRIVATE | MAP_ANONYMOUS | MAP_NORESERVE, -1, 0);
+        if (p == MAP_FAILED)
+            return fail("replicated store: mapping ", bytes_, " bytes: ", std::strerror(errno));
+        data_ = static_cast<uint8_t*>(p);
+    } else if (::mprotect(data_, bytes_, PROT_READ | PROT_WRITE) != 0) {
+        return fail("replicated store: mprotect: ", std::strerror(errno));
+    }
+    std::vector<uint64_t> all(layout_.numBricks());
+    std::iota(all.begin(), all.end(), uint64_t(0));
+    Status st = fillBricksParallel(source, all, data_, false, fillThreads);
+    (void)::mprotect(data_, bytes_, PROT_READ);
+    if (!st.ok()) return fail("replicated store: filling from ", st.message());
+    return {};
 }
 
 Status ReplicatedStore::reload(const BrickSource& source, unsigned fillThreads) {
@@ -49,18 +70,17 @@ Status ReplicatedStore::reload(const BrickSource& source, unsigned fillThreads) 
         source.layout().numBricks() != layout_.numBricks())
         return fail("replicated store reload: ", source.describe(),
                     " has another layout than the volume");
-    if (::mprotect(data_, bytes_, PROT_READ | PROT_WRITE) != 0)
-        return fail("replicated store reload: mprotect: ", std::strerror(errno));
-    std::vector<uint64_t> all(layout_.numBricks());
-    std::iota(all.begin(), all.end(), uint64_t(0));
-    Status st = fillBricksParallel(source, all, data_, false, fillThreads);
-    (void)::mprotect(data_, bytes_, PROT_READ);
-    if (!st.ok()) return fail("replicated store reload: filling from ", st.message());
+    Status st = mapOrFill(source, fillThreads);
+    if (!st.ok()) return fail("reload: ", st.message());
     return {};
 }
 
-ReplicatedStore::~ReplicatedStore() {
+void ReplicatedStore::unmap() {
     if (data_) ::munmap(data_, bytes_);
+    data_ = nullptr;
+    fileMapped_ = false;
 }
+
+ReplicatedStore::~ReplicatedStore() { unmap(); }
 
 }  // namespace vmdsm::dsm

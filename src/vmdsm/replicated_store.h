@@ -1,6 +1,10 @@
 // ReplicatedStore: the whole bricked volume in local memory (the paper's *-Ray setting and the
-// cluster mode for volumes that fit). Filled once at start from a BrickSource, in parallel;
-// read through volume::PointerAccess over data().
+// cluster mode for volumes that fit); read through volume::PointerAccess over data().
+//
+// A dataset file (BrickSource::fileExtent) is mapped read-only and shared, not copied: every
+// process on one machine then reads the same page-cache copy, and pages come in as the renderer
+// touches them (a file truncated underneath a run ends it with SIGBUS, as for any mapping). A
+// generator's bricks are filled once at start into anonymous memory, in parallel.
 //
 // Immutable after create() but for reload(); data() is safe from any thread.
 #pragma once
@@ -24,15 +28,22 @@ public:
     const uint8_t* data() const { return data_; }
     uint64_t bytes() const { return bytes_; }
     const volume::BrickLayout& layout() const { return layout_; }
-    // Refills every brick from `source` (a new timestep; same layout). Between frames only: no
-    // thread may be reading data() meanwhile.
+    // True when data() is the source file's mapping (no copy), false for filled memory.
+    bool fileMapped() const { return fileMapped_; }
+    // Refills every brick from `source` (a new timestep; same layout), or maps its file.
+    // Between frames only: no thread may be reading data() meanwhile.
     Status reload(const BrickSource& source, unsigned fillThreads = 0);
 
 private:
     ReplicatedStore(volume::BrickLayout layout) : layout_(std::move(layout)) {}
+    // Maps source's file, or fills (reusing an anonymous mapping that is already there).
+    Status mapOrFill(const BrickSource& source, unsigned fillThreads);
+    void unmap();
+
     volume::BrickLayout layout_;
     uint8_t* data_ = nullptr;
     uint64_t bytes_ = 0;
+    bool fileMapped_ = false;
 };
 
 // Fills every brick of `bricks` from `source` into base + b·bytesPerBrick with up to `threads`
