@@ -2,7 +2,7 @@
 // joins (mesh_join.cpp). A Hello whose MAC verifies proves the peer holds the secret, not that
 // its fields fit this cluster; a connection that claims an out-of-range channel, a second mesh
 // connection or a channel of a rank that has not registered would otherwise be counted towards
-// the join and keep a real connection out (issue 18, item 3). Every field is held against the
+// the join and keep a real connection out. Every field is held against the
 // cluster's configuration and what has arrived so far; a refused connection is closed and
 // logged by the caller, and the join carries on for the real ranks.
 //

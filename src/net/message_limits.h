@@ -6,7 +6,7 @@
 //
 // A peer that passed the handshake holds the cluster's secret, so these are not a defence
 // against a determined insider; they keep a buggy, mismatched or forged peer from making a
-// worker allocate gigabytes or index past a table (issue 18, items 3 and 4).
+// worker allocate gigabytes or index past a table.
 //
 // Constants only; thread-safe.
 #pragma once

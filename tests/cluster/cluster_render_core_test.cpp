@@ -521,7 +521,7 @@ TEST(InProcessCluster, EveryWorkerLostFailsTheFrameInsteadOfHanging) {
     EXPECT_LT(std::chrono::steady_clock::now() - t0, std::chrono::seconds(5));
 }
 
-// ---- message limits (net/message_limits.h; issue 18, item 4) ---------------------------------
+// ---- message limits (net/message_limits.h) ---------------------------------
 
 // Every field that sizes what a worker allocates is refused beyond its stated limit, by name,
 // before anything is allocated (the frame of 16384² with 4096-pixel tiles once took 3.5 GB).

@@ -150,7 +150,7 @@ TEST_F(ClusterSession, AWorkerKilledMidSessionIsReplacedAndEveryFrameIsWhole) {
         EXPECT_TRUE(f[i].data == ref[i].data) << "frame " << i << " differs after the kill";
 }
 
-// docs/dsm.md "Failures" (issue 18, item 1): with --no-fallback, a brick whose owner is gone
+// docs/dsm.md "Failures": with --no-fallback, a brick whose owner is gone
 // cannot be had, and no voxel standing in for it may reach an image. Rank 2 dies mid-session;
 // the others keep a one-brick cache, so they must ask for its bricks again later and cannot.
 // Every frame written must equal the clean run's frame of the same name, every other frame

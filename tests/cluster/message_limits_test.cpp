@@ -1,5 +1,5 @@
 // The limits of net/message_limits.h that a real Communicator enforces, with forged messages
-// between two ranks in one process over loopback (issue 18, item 4): a brick request for more
+// between two ranks in one process over loopback: a brick request for more
 // than one brick is answered with an error naming the limit, and a macrocell level longer than
 // this run's finest level never reaches the handler (the frame is refused and the connection
 // closed with the reason). The protocol decoders' limits are tested in cluster_render_core_test.

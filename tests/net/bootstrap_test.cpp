@@ -407,7 +407,7 @@ TEST(Auth, GarbageOrSilenceIsRefusedWithinTheDeadline) {
 
 // ---- histogram ----
 
-// Issue 18, item 3: an authenticated Hello is held against the cluster's configuration and what
+// An authenticated Hello is held against the cluster's configuration and what
 // has arrived so far; each refusal names the field (ErrorCode::kRefused).
 TEST(HelloCheck, EveryFieldIsHeldAgainstTheCluster) {
     auto hello = [](int from, int to, ConnectionPurpose p, int index, uint32_t size = 4) {

@@ -783,7 +783,7 @@ TEST(Communicator, UnauthenticatedConnectionsAreRefusedDuringJoin) {
     EXPECT_NE(logged.find("refused a connection"), std::string::npos) << logged;
 }
 
-// Issue 18, item 3: a peer that holds the secret but claims what does not fit the cluster (a
+// A peer that holds the secret but claims what does not fit the cluster (a
 // channel index beyond its count, a channel of a rank that has not registered, a mesh
 // connection with a channel index, a registration of 200 channels, a rank beyond the size) is
 // refused with a logged reason before it is counted, and the real ranks still join. Before,
