@@ -19,8 +19,11 @@ option(VMDSM_BUILD_BENCH "Build the benchmark programs of bench/" ON)
 # (cluster, viewer, app) and their multi-process tests run once, in the release build.
 option(VMDSM_LIBRARIES_ONLY "Build only base..render and their unit tests (no programs)" OFF)
 set(vmdsm_folders base volume net vmdsm render cluster viewer app)
+set(vmdsm_test_folders ${vmdsm_folders})
 if(VMDSM_LIBRARIES_ONLY)
-  set(vmdsm_folders base volume net vmdsm render)
+  # src/app stops after its DSM-flags library (vmdsm_dsm_cli), which vmdsm_tests links.
+  set(vmdsm_folders base volume net vmdsm render app)
+  set(vmdsm_test_folders base volume net vmdsm render)
   set(VMDSM_BUILD_BENCH OFF)
 endif()
 
@@ -44,7 +47,7 @@ endif()
 
 if(VMDSM_BUILD_TESTS)
   add_subdirectory(tests/testutil)  # vmdsm_testutil, linked by every test binary
-  foreach(dir ${vmdsm_folders})
+  foreach(dir ${vmdsm_test_folders})
     if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/tests/${dir}/CMakeLists.txt)
       add_subdirectory(tests/${dir})
     endif()

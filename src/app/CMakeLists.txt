@@ -6,6 +6,10 @@
 # with it.
 add_library(vmdsm_dsm_cli ${CMAKE_CURRENT_SOURCE_DIR}/dsm_cli.cpp)
 target_link_libraries(vmdsm_dsm_cli PUBLIC vmdsm_vmdsm CLI11::CLI11 PRIVATE vmdsm_warnings)
+# CI's sanitizer pass (VMDSM_LIBRARIES_ONLY) builds no program: vmdsm_tests needs only the flags.
+if(VMDSM_LIBRARIES_ONLY)
+  return()
+endif()
 
 set(VMDSM_APP_MAIN ${CMAKE_CURRENT_SOURCE_DIR}/main.cpp ${CMAKE_CURRENT_SOURCE_DIR}/version.cpp)
 file(GLOB VMDSM_APP_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
