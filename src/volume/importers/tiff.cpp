@@ -59,7 +59,9 @@ public:
         TIFFOpenOptions* o = TIFFOpenOptionsAlloc();
         TIFFOpenOptionsSetErrorHandlerExtR(o, onError, f.msg_.get());
         TIFFOpenOptionsSetWarningHandlerExtR(o, onWarning, f.msg_.get());
-        f.tif_ = TIFFOpenExt(path.c_str(), "r", o);
+        // "m": read with read(2), not through a mapping of the whole file, whose touched pages
+        // would count as resident memory past the bricker's bound (--memory).
+        f.tif_ = TIFFOpenExt(path.c_str(), "rm", o);
         TIFFOpenOptionsFree(o);
         if (!f.tif_) {
             std::error_code ec;
