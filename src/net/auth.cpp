@@ -161,8 +161,7 @@ Status connectHandshake(int fd, std::span<const uint8_t> secret, const Hello& he
     return {};
 }
 
-Result<Hello> acceptHandshake(int fd, std::span<const uint8_t> secret, int myRank,
-                              int clusterSize, Deadline deadline) {
+Result<ReceivedHello> acceptHello(int fd, int myRank, int clusterSize, Deadline deadline) {
     auto helloBody = expectFrame(fd, wire_type::kHello, kHelloBytes, deadline, "waiting for hello");
     if (!helloBody) return helloBody.error();
     auto hello = decodeHello(*helloBody);
@@ -172,8 +171,14 @@ Result<Hello> acceptHandshake(int fd, std::span<const uint8_t> secret, int myRan
         return fail("hello from rank ", hello->fromRank, " of ", hello->clusterSize, " to rank ",
                     hello->toRank, " does not fit this cluster (rank ", myRank, " of ",
                     clusterSize, ")");
+    return ReceivedHello{*hello, std::move(*helloBody)};
+}
+
+Result<Hello> finishAcceptHandshake(int fd, std::span<const uint8_t> secret,
+                                    const ReceivedHello& received, Deadline deadline) {
+    const Hello& hello = received.hello;
     Nonce na = randomNonce();
-    Mac macA = acceptorMac(secret, *helloBody, na);
+    Mac macA = acceptorMac(secret, received.body, na);
     std::byte challenge[kChallengeBytes];
     std::memcpy(challenge, na.data(), na.size());
     std::memcpy(challenge + na.size(), macA.data(), macA.size());
@@ -184,12 +189,19 @@ Result<Hello> acceptHandshake(int fd, std::span<const uint8_t> secret, int myRan
     if (!proof) return proof.error();
     Mac macC;
     std::memcpy(macC.data(), proof->data(), macC.size());
-    if (!macEqual(macC, connectorMac(secret, *helloBody, na)))
-        return fail(ErrorCode::kAuth, "connection claiming to be rank ", hello->fromRank,
+    if (!macEqual(macC, connectorMac(secret, received.body, na)))
+        return fail(ErrorCode::kAuth, "connection claiming to be rank ", hello.fromRank,
                     " failed authentication (wrong secret)");
     h.type = wire_type::kWelcome;
     VMDSM_TRY(writeFrame(fd, h, {}, deadline));
     return hello;
+}
+
+Result<Hello> acceptHandshake(int fd, std::span<const uint8_t> secret, int myRank,
+                              int clusterSize, Deadline deadline) {
+    auto received = acceptHello(fd, myRank, clusterSize, deadline);
+    if (!received) return received.error();
+    return finishAcceptHandshake(fd, secret, *received, deadline);
 }
 
 }  // namespace vmdsm::net

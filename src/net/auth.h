@@ -79,4 +79,16 @@ Status connectHandshake(int fd, std::span<const uint8_t> secret, const Hello& he
 Result<Hello> acceptHandshake(int fd, std::span<const uint8_t> secret, int myRank,
                               int clusterSize, Deadline deadline);
 
+// acceptHandshake in its two steps, so that a caller serving many handshakes at once can tell a
+// connection that has not yet sent a whole Hello (a stranger, a slowloris: the first to evict,
+// mesh_join.cpp) from one that is answering a challenge. acceptHello reads and checks the Hello
+// as acceptHandshake does; finishAcceptHandshake sends the challenge and verifies the proof.
+struct ReceivedHello {
+    Hello hello;
+    std::vector<std::byte> body;  // the Hello as received, which both MACs cover
+};
+Result<ReceivedHello> acceptHello(int fd, int myRank, int clusterSize, Deadline deadline);
+Result<Hello> finishAcceptHandshake(int fd, std::span<const uint8_t> secret,
+                                    const ReceivedHello& received, Deadline deadline);
+
 }  // namespace vmdsm::net

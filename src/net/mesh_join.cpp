@@ -4,12 +4,16 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <functional>
+#include <list>
+#include <memory>
 #include <optional>
 #include <string>
 #include <thread>
 
 #include "base/thread_annotations.h"
 #include "net/auth.h"
+#include "net/handshake_slots.h"
 #include "net/hello_check.h"
 #include "net/message_limits.h"
 
@@ -96,9 +100,100 @@ Result<JoinedMesh> joinMesh(const ClusterConfig& cfg, const CommunicatorOptions&
         return peers;
     };
     std::atomic<bool> acceptorQuit{false};
+    // One handshake, on its own thread with its own deadline (handshake_slots.h): the
+    // handshake, then what the authenticated peer claims, then (rank 0, mesh) its registration.
+    HandshakeSlots slots({.helloBytes = kHeaderBytes + kHelloBytes});
+    auto serve = [&](Fd fd, uint64_t slot, Deadline handshakeEnd) {
+        auto received = acceptHello(fd.get(), rank, size, handshakeEnd);
+        if (received) slots.helloReceived(slot);
+        Result<Hello> hello = received ? finishAcceptHandshake(fd.get(), secret, *received,
+                                                               handshakeEnd)
+                                       : Result<Hello>(received.error());
+        bool evicted = slots.release(slot);
+        auto who = [&] {
+            auto a = peerAddress(fd.get());
+            return a ? a->toString() : std::string("?");
+        };
+        if (!hello) {
+            authFailures.fetch_add(1);
+            log("refused a connection from %s: %s%s", who().c_str(),
+                evicted ? "evicted for newer connections from its address while " : "",
+                hello.message().c_str());
+            return;
+        }
+        int from = hello->fromRank;
+        base::MutexLock lk(acc.mu);
+        // Authenticated, but does what it claims fit this cluster? (hello_check.h)
+        if (Status fits = checkHello(*hello, rank, size, joinState()); !fits) {
+            authFailures.fetch_add(1);
+            log("refused an authenticated connection from %s: %s", who().c_str(),
+                fits.message().c_str());
+            return;
+        }
+        if (hello->purpose == ConnectionPurpose::kMesh) {
+            if (rank == 0) {
+                lk.unlock();
+                std::vector<std::byte> body;
+                auto h = readFrame(fd.get(), boot, body, handshakeDeadline());
+                std::span<const std::byte> in(body);
+                auto entry = h && h->type == wire_type::kRegister
+                                 ? readPeerEntry(in)
+                                 : Result<PeerEntry>(fail(h ? "expected a registration"
+                                                            : h.message()));
+                if (entry) {
+                    if (Status ok = checkRegistration(*entry, from); !ok) entry = ok.error();
+                }
+                if (!entry) {
+                    log("rank %d did not register: %s", from, entry.message().c_str());
+                    return;
+                }
+                lk.lock();
+                // Two handshakes claiming the same rank may have run at once; checkHello saw
+                // neither registered, so the second to get here is refused now.
+                if (acc.mesh[size_t(from)]) {
+                    authFailures.fetch_add(1);
+                    log("refused an authenticated connection from %s: a second registration "
+                        "of rank %d", who().c_str(), from);
+                    return;
+                }
+                acc.registered[size_t(from)] = *entry;
+                acc.channelCount[size_t(from)] = entry->channels;
+                ++acc.registrations;
+            }
+            acc.mesh[size_t(from)] = std::move(fd);
+        } else {
+            acc.channels[size_t(from)].emplace_back(hello->channelIndex, std::move(fd));
+        }
+        ++acc.accepted;
+        acc.cv.notify_all();
+    };
     std::thread acceptor([&] {
         pthread_setname_np(pthread_self(), "vmdsm-join");
+        struct Handshake {
+            std::thread thread;
+            std::shared_ptr<std::atomic<bool>> done;
+        };
+        std::list<Handshake> running;
+        auto reap = [&](bool all) {
+            for (auto it = running.begin(); it != running.end();) {
+                if (!all && !it->done->load()) {
+                    ++it;
+                    continue;
+                }
+                it->thread.join();
+                it = running.erase(it);
+            }
+        };
+        struct Reaper {  // whichever way the loop ends, no handshake thread outlives it
+            HandshakeSlots& slots;
+            std::function<void(bool)> reap;
+            ~Reaper() {
+                slots.shutdownAll();
+                reap(true);
+            }
+        } reaper{slots, reap};
         for (;;) {
+            reap(false);
             {
                 base::MutexLock lk(acc.mu);
                 if (acc.accepted >= acc.expected || acc.failed) return;
@@ -115,52 +210,23 @@ Result<JoinedMesh> joinMesh(const ClusterConfig& cfg, const CommunicatorOptions&
             auto fd = acceptBefore(listener.get(), std::min(deadline, Clock::now() + milliseconds(100)));
             if (!fd) continue;  // timed out this slice, or a transient accept error
             (void)setStreamOptions(fd->get(), opt.keepAliveSeconds);
-            auto hello = acceptHandshake(fd->get(), secret, rank, size, handshakeDeadline());
-            if (!hello) {
+            auto source = peerAddress(fd->get());
+            uint64_t slot = slots.admit(fd->get(), source ? source->host : std::string("?"));
+            if (slot == 0) {
                 authFailures.fetch_add(1);
-                auto who = peerAddress(fd->get());
-                log("refused a connection from %s: %s", who ? who->toString().c_str() : "?",
-                    hello.message().c_str());
+                log("refused a connection from %s: too many handshakes in progress from its "
+                    "address", source ? source->toString().c_str() : "?");
                 continue;
             }
-            int from = hello->fromRank;
-            base::MutexLock lk(acc.mu);
-            // Authenticated, but does what it claims fit this cluster? (hello_check.h)
-            if (Status fits = checkHello(*hello, rank, size, joinState()); !fits) {
-                authFailures.fetch_add(1);
-                auto who = peerAddress(fd->get());
-                log("refused an authenticated connection from %s: %s",
-                    who ? who->toString().c_str() : "?", fits.message().c_str());
-                continue;
-            }
-            if (hello->purpose == ConnectionPurpose::kMesh) {
-                if (rank == 0) {
-                    lk.unlock();
-                    std::vector<std::byte> body;
-                    auto h = readFrame(fd->get(), boot, body, handshakeDeadline());
-                    std::span<const std::byte> in(body);
-                    auto entry = h && h->type == wire_type::kRegister
-                                     ? readPeerEntry(in)
-                                     : Result<PeerEntry>(fail(h ? "expected a registration"
-                                                                : h.message()));
-                    if (entry) {
-                        if (Status ok = checkRegistration(*entry, from); !ok) entry = ok.error();
-                    }
-                    if (!entry) {
-                        log("rank %d did not register: %s", from, entry.message().c_str());
-                        continue;
-                    }
-                    lk.lock();
-                    acc.registered[size_t(from)] = *entry;
-                    acc.channelCount[size_t(from)] = entry->channels;
-                    ++acc.registrations;
-                }
-                acc.mesh[size_t(from)] = std::move(*fd);
-            } else {
-                acc.channels[size_t(from)].emplace_back(hello->channelIndex, std::move(*fd));
-            }
-            ++acc.accepted;
-            acc.cv.notify_all();
+            auto done = std::make_shared<std::atomic<bool>>(false);
+            running.push_back(Handshake{
+                std::thread([&serve, done, slot, fd = std::move(*fd),
+                             end = handshakeDeadline()]() mutable {
+                    pthread_setname_np(pthread_self(), "vmdsm-handshake");
+                    serve(std::move(fd), slot, end);
+                    done->store(true);
+                }),
+                done});
         }
     });
     struct JoinAcceptor {

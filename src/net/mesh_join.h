@@ -8,13 +8,16 @@
 //   rank r   finds rank 0 (coordinator address or rendezvous file; retrying while it is not up,
 //            but not when the secrets differ), registers, reads the peer table, connects a mesh
 //            connection to every rank below it and its channels to every rank.
-// Meanwhile an acceptor thread ("vmdsm-join") authenticates every incoming connection, one at a
-// time: mesh connections from higher ranks and every peer's channels. Whatever arrives after
-// the handshake stays in the socket for the event loop.
+// Meanwhile an acceptor thread ("vmdsm-join") accepts every incoming connection and hands each
+// to a handshake thread of its own ("vmdsm-handshake", with its own deadline), so silent or slow
+// strangers cannot hold the real ranks back; HandshakeSlots bounds how many are in progress per
+// source and in all (handshake_slots.h says why it evicts the oldest rather than refuse the
+// newest). The handshakes authenticate mesh connections from higher ranks and every peer's
+// channels. Whatever arrives after the handshake stays in the socket for the event loop.
 //
 // THREADS. joinMesh() blocks the calling thread until the mesh is complete or the join timeout
-// passes; the acceptor thread lives only inside the call. The descriptors returned belong to
-// the caller.
+// passes; the acceptor and handshake threads live only inside the call. The descriptors
+// returned belong to the caller.
 #pragma once
 
 #include <atomic>
