@@ -2,7 +2,8 @@ cmake_minimum_required(VERSION 3.25)
 project(vmdsm VERSION 0.1.0 LANGUAGES C CXX)
 
 # One target per folder of src/ (see docs/design.md, "Layout"); a folder depends only on
-# folders before it in: base -> volume -> net -> vmdsm -> render -> cluster -> viewer -> app.
+# folders before it in: base -> volume -> net -> vmdsm -> render -> cluster -> viewer -> app ->
+# python (the module `import vmdsm`, optional: VMDSM_PYTHON, cmake/Python.cmake).
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_CXX_EXTENSIONS OFF)
@@ -18,7 +19,7 @@ option(VMDSM_BUILD_BENCH "Build the benchmark programs of bench/" ON)
 # CI's sanitizer pass builds only the libraries up to render and their unit tests: the programs
 # (cluster, viewer, app) and their multi-process tests run once, in the release build.
 option(VMDSM_LIBRARIES_ONLY "Build only base..render and their unit tests (no programs)" OFF)
-set(vmdsm_folders base volume net vmdsm render cluster viewer app)
+set(vmdsm_folders base volume net vmdsm render cluster viewer app python)
 set(vmdsm_test_folders ${vmdsm_folders})
 if(VMDSM_LIBRARIES_ONLY)
   # src/app stops after its DSM-flags library (vmdsm_dsm_cli), which vmdsm_tests links.

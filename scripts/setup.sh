@@ -23,6 +23,8 @@ PACKAGES=(
   libjpeg-dev           # JPEG frames for the viewer
   openmpi-bin           # `mpirun` launch tests
   python3 python3-matplotlib  # plots in docs/
+  python3-dev pybind11-dev python3-pybind11  # the Python module (import vmdsm; docs/python.md)
+  python3-numpy python3-pytest  # its arrays and its tests (tests/python)
   procps psmisc         # ps/pkill used by cluster tests
   time bc               # /usr/bin/time -v and arithmetic in bench/bricking_bench.sh
   iproute2              # ip netns, tc: the emulated gigabit cluster of bench/netns_cluster.py

@@ -76,27 +76,6 @@ private:
     std::chrono::steady_clock::time_point start_;
 };
 
-// The command that regenerates exactly this volume (recorded in the provenance).
-std::string canonicalCommand(const volume::GenSpec& s) {
-    std::string c = "vmdsm gen " + s.kind + " --dims " + std::to_string(s.dims[0]) + " " +
-                    std::to_string(s.dims[1]) + " " + std::to_string(s.dims[2]) + " --type " +
-                    std::string(volume::voxelTypeName(s.type)) + " --brick-levels " +
-                    std::to_string(s.shape.n) + " " + std::to_string(s.shape.m) + " " +
-                    std::to_string(s.shape.o);
-    if (s.kind == "rm")
-        c += " --timestep " + std::to_string(s.timestep) + " --seed " + std::to_string(s.seed);
-    auto num = [](double v) {
-        char b[64];
-        std::snprintf(b, sizeof b, "%.17g", v);
-        return std::string(b);
-    };
-    if (s.radius) c += " --radius " + num(*s.radius);
-    if (s.minorRadius) c += " --minor-radius " + num(*s.minorRadius);
-    if (s.scale) c += " --scale " + num(*s.scale);
-    if (s.offset) c += " --offset " + num(*s.offset);
-    return c;
-}
-
 void printStats(const volume::IsoComplexity& c, bool json) {
     if (json) {
         std::printf("%s\n", c.toJson().dump(2).c_str());
@@ -178,7 +157,7 @@ int runGen(const GenArgs& a) {
     if (!a.output.empty()) {
         volume::GenerateOptions opt;
         opt.threads = threads;
-        opt.extraProvenance = {{"source", "procedural"}, {"command", canonicalCommand(v.spec())}};
+        opt.extraProvenance = {{"source", "procedural"}, {"command", volume::genCommandLine(v.spec())}};
         opt.progress = [&](const char* phase, uint64_t d, uint64_t n) { bar.update(phase, d, n); };
         auto h = volume::generateDataset(v, a.output, opt);
         bar.clear();

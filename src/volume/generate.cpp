@@ -1,12 +1,34 @@
 #include "volume/generate.h"
 
 #include <algorithm>
+#include <cstdio>
+#include <string>
 #include <vector>
 
 #include "base/parallel_for.h"
 #include "volume/dataset_writer.h"
 
 namespace vmdsm::volume {
+
+std::string genCommandLine(const GenSpec& s) {
+    std::string c = "vmdsm gen " + s.kind + " --dims " + std::to_string(s.dims[0]) + " " +
+                    std::to_string(s.dims[1]) + " " + std::to_string(s.dims[2]) + " --type " +
+                    std::string(voxelTypeName(s.type)) + " --brick-levels " +
+                    std::to_string(s.shape.n) + " " + std::to_string(s.shape.m) + " " +
+                    std::to_string(s.shape.o);
+    if (s.kind == "rm")
+        c += " --timestep " + std::to_string(s.timestep) + " --seed " + std::to_string(s.seed);
+    auto num = [](double v) {
+        char b[64];
+        std::snprintf(b, sizeof b, "%.17g", v);
+        return std::string(b);
+    };
+    if (s.radius) c += " --radius " + num(*s.radius);
+    if (s.minorRadius) c += " --minor-radius " + num(*s.minorRadius);
+    if (s.scale) c += " --scale " + num(*s.scale);
+    if (s.offset) c += " --offset " + num(*s.offset);
+    return c;
+}
 
 Result<VolumeHeader> generateDataset(const ProceduralVolume& volume, const std::string& path,
                                      const GenerateOptions& options) {

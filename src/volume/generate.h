@@ -28,6 +28,11 @@ struct GenerateOptions {
     std::function<void(const char* phase, uint64_t done, uint64_t total)> progress;
 };
 
+// The `vmdsm gen` command that regenerates exactly this volume ("vmdsm gen rm --dims 256 256 256
+// --type uint8 --brick-levels 4 4 2 --timestep 270 --seed 1"), recorded as the provenance's
+// "command" by `vmdsm gen` and by the Python module's vmdsm.gen, so both write the same bytes.
+std::string genCommandLine(const GenSpec& spec);
+
 Result<VolumeHeader> generateDataset(const ProceduralVolume& volume, const std::string& path,
                                      const GenerateOptions& options);
 

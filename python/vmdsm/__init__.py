@@ -1,0 +1,20 @@
+"""vmdsm from Python: open and inspect bricked datasets, brick and generate volumes, render
+scenes into NumPy arrays, and replay sessions over a local cluster (docs/python.md).
+
+    import vmdsm
+    ds = vmdsm.gen("sphere", "sphere.vmdsm", dims=64)
+    frame = ds.render(isovalue=128, image={"width": 256, "height": 256})
+    frame.rgb, frame.depth, frame.normals, frame.mask      # NumPy arrays
+
+Errors: vmdsm.Error (a RuntimeError) carries the library's message; vmdsm.InvalidArgument
+(both a vmdsm.Error and a ValueError) is a value the library refused, such as a scene field;
+a wrong argument type or value raises TypeError/ValueError naming the argument.
+"""
+
+from ._vmdsm import Error, InvalidArgument, MAX_TIMESTEP, __version__
+from ._api import (BRICK_FORMATS, GEN_KINDS, VOXEL_TYPES, Dataset, Frame, brick, gen, info,
+                   open, render)
+
+__all__ = ["Error", "InvalidArgument", "MAX_TIMESTEP", "__version__", "BRICK_FORMATS",
+           "GEN_KINDS", "VOXEL_TYPES", "Dataset", "Frame", "brick", "gen", "info", "open",
+           "render"]

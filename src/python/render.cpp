@@ -1,0 +1,214 @@
+#include "python/render.h"
+
+#include <unistd.h>
+
+#include <OpenImageIO/imageio.h>
+
+#include <algorithm>
+#include <cmath>
+#include <memory>
+#include <thread>
+#include <vector>
+
+#include <pybind11/numpy.h>
+
+#include "base/format.h"
+#include "cluster/render_instances.h"
+#include "python/dataset.h"
+#include "python/errors.h"
+#include "python/json_convert.h"
+#include "render/scene.h"
+#include "render/view_json.h"
+
+namespace vmdsm::python {
+
+namespace py = pybind11;
+
+namespace {
+
+// The bytes one pixel costs here: the framebuffer's Pixel, the arrays handed back, and the
+// float staging of the colour conversion.
+constexpr uint64_t kBytesPerPixel =
+    sizeof(render::Pixel) + 3 + 4 + 12 + 1 + 4 + 4 + 3 * sizeof(float);
+
+uint64_t physicalMemory() {
+    const long pages = ::sysconf(_SC_PHYS_PAGES), page = ::sysconf(_SC_PAGESIZE);
+    return pages > 0 && page > 0 ? uint64_t(pages) * uint64_t(page) : 0;
+}
+
+// The scene as rendered: the caller's fields with the camera, surfaces, image and effects
+// replaced by what the frame used (the camera filled in from the data, the Otsu isovalue), so
+// that passing it back renders the same frame.
+py::dict resolvedScene(const nlohmann::json& given, const render::Scene& scene,
+                       const render::FrameSpec& f) {
+    nlohmann::json j = given;
+    j["dataset"] = scene.dataset;
+    j["mode"] = f.mode == render::Mode::kMip ? "mip" : "isosurface";
+    j.erase("isovalue");
+    j.erase("surfaces");
+    if (f.mode == render::Mode::kIsosurface) {
+        nlohmann::json s = nlohmann::json::array();
+        for (const render::Surface& sf : f.surfaces)
+            s.push_back({{"isovalue", sf.isovalue},
+                         {"color", {sf.color.x, sf.color.y, sf.color.z}}});
+        j["surfaces"] = s;
+    }
+    j["camera"] = render::cameraToJson(f.camera);
+    j["image"] = {{"width", f.width}, {"height", f.height}, {"tile", f.tileSize}};
+    j["effects"] = render::effectsToJson(f.effects);
+    return fromJson(j);
+}
+
+py::dict countersDict(const render::RenderCounters& c) {
+    py::dict d;
+    d["primary_rays"] = c.primaryRays;
+    d["shadow_rays"] = c.shadowRays;
+    d["hits"] = c.hits;
+    d["macrocells_visited"] = c.macrocellsVisited;
+    d["macrocells_skipped"] = c.macrocellsSkipped;
+    d["cells_visited"] = c.cellsVisited;
+    d["voxel_reads"] = c.voxelReads;
+    d["load_cell_calls"] = c.loadCellCalls;
+    d["load_cells_calls"] = c.loadCellsCalls;
+    d["root_iterations"] = c.rootIterations;
+    d["degenerate_normals"] = c.degenerateNormals;
+    return d;
+}
+
+py::dict renderScene(const py::dict& sceneDict, Dataset* dataset, int threadsArg) {
+    if (threadsArg < 0 || threadsArg > 256)
+        raiseValue("threads: " + std::to_string(threadsArg) + " is outside 1..256");
+    nlohmann::json j = toJson(sceneDict, "");
+    // As `vmdsm render` (app/cmd_render.cpp): a scene that gives no isovalue gets a stand-in
+    // here, which the data's Otsu threshold replaces once the dataset is open.
+    const bool isoMissing = !j.contains("isovalue") && !j.contains("surfaces");
+    if (isoMissing) j["isovalue"] = 0.0;
+    auto parsed = render::parseScene(j, "");
+    if (!parsed) raiseInvalid(parsed.error());
+    render::Scene scene = std::move(*parsed);
+    if (isoMissing) j.erase("isovalue");
+
+    std::optional<Dataset> own;
+    if (!dataset) {
+        if (scene.dataset.empty())
+            raiseValue("dataset: missing (pass dataset=, or give \"dataset\" in the scene)");
+        own = Dataset::open(scene.dataset);
+        dataset = &*own;
+    }
+    scene.dataset = dataset->path();
+    std::shared_ptr<const volume::BrickedVolume> vol = dataset->volume();
+    if (isoMissing && scene.frame.mode == render::Mode::kIsosurface) {
+        scene.frame.surfaces[0].isovalue = dataset->defaultIsovalue();
+        scene.isoFields = {"isovalue (Otsu threshold of the data)"};
+    }
+    if (Status st = render::bindScene(scene, vol->header()); !st) raiseInvalid(st.error());
+
+    render::VolumeView view;
+    view.grid = &vol->macrocells();
+    view.spacing = vol->header().spacing;
+    view.brickEdge = vol->layout().brickEdge();
+    view.valueMin = vol->header().valueMin;
+    view.valueMax = vol->header().valueMax;
+    auto ctx = render::FrameContext::create(scene.frame, view);
+    if (!ctx) raiseInvalid(scene.error(ctx.message()));
+    const render::FrameSpec& f = ctx->spec();
+
+    const uint64_t pixels = uint64_t(f.width) * uint64_t(f.height);
+    const uint64_t memory = physicalMemory();
+    if (memory > 0 && pixels * kBytesPerPixel > memory / 2)
+        raiseInvalid(scene.error("image: " + std::to_string(f.width) + " x " +
+                                 std::to_string(f.height) + " pixels need " +
+                                 base::formatBytes(double(pixels * kBytesPerPixel)) +
+                                 ", more than half of this machine's " +
+                                 base::formatBytes(double(memory))));
+    const unsigned threads = threadsArg > 0 ? unsigned(threadsArg)
+                                            : std::max(1u, std::min(8u, std::thread::hardware_concurrency()));
+
+    const py::ssize_t h = f.height, w = f.width;
+    py::array_t<uint8_t> rgb({h, w, py::ssize_t(3)});
+    py::array_t<float> depth({h, w});
+    py::array_t<float> normals({h, w, py::ssize_t(3)});
+    py::array_t<bool> mask({h, w});
+    py::array_t<int32_t> surface({h, w});
+    py::array_t<float> value({h, w});
+    uint8_t* rgbOut = rgb.mutable_data();
+    float* depthOut = depth.mutable_data();
+    float* normalOut = normals.mutable_data();
+    bool* maskOut = mask.mutable_data();
+    int32_t* surfaceOut = surface.mutable_data();
+    float* valueOut = value.mutable_data();
+
+    Result<render::FrameStats> stats = fail("not rendered");
+    bool converted = true;
+    {
+        py::gil_scoped_release unlocked;
+        render::RenderThreadPool pool("py-render");
+        if (Status st = pool.start(threads); !st) {
+            stats = st.error();
+        } else {
+            render::Framebuffer fb(f.width, f.height);
+            stats = volume::dispatchVoxel(vol->layout().voxelType(), [&](auto tag) {
+                using T = decltype(tag);
+                return render::renderFrame<volume::PointerAccess<T>>(
+                    pool, *ctx,
+                    [&](unsigned) { return volume::PointerAccess<T>(vol->layout(), vol->data()); },
+                    fb);
+            });
+            pool.stop();
+            if (stats) {
+                // The colour goes through OpenImageIO's float -> uint8 conversion, the one
+                // writeImage's PNG goes through (render/image_io.cpp), non-finite values as 0.
+                // Row by row, so the count stays an int whatever the image size.
+                std::vector<float> staged(size_t(f.width) * 3);
+                size_t i = 0;
+                for (int y = 0; y < f.height && converted; ++y) {
+                    for (int x = 0; x < f.width; ++x, ++i) {
+                        const render::Pixel& p = fb.at(x, y);
+                        for (int c = 0; c < 3; ++c)
+                            staged[size_t(x) * 3 + size_t(c)] =
+                                std::isfinite(p.rgb[c]) ? p.rgb[c] : 0.0f;
+                        const bool hit = p.hit();
+                        depthOut[i] = hit ? float(p.depth) : 0.0f;
+                        for (int c = 0; c < 3; ++c)
+                            normalOut[i * 3 + size_t(c)] = hit ? p.normal[c] : 0.0f;
+                        maskOut[i] = hit;
+                        surfaceOut[i] = p.surface;
+                        valueOut[i] = p.value;
+                    }
+                    converted = OIIO::convert_pixel_values(
+                        OIIO::TypeDesc::FLOAT, staged.data(), OIIO::TypeDesc::UINT8,
+                        rgbOut + size_t(y) * size_t(f.width) * 3, f.width * 3);
+                }
+            }
+        }
+    }
+    if (!stats) raise(stats.error());
+    if (!converted) raise(fail("rgb: the colour conversion failed: ", OIIO::geterror()));
+
+    py::dict out;
+    out["rgb"] = rgb;
+    out["depth"] = depth;
+    out["normals"] = normals;
+    out["mask"] = mask;
+    out["surface"] = surface;
+    out["value"] = value;
+    out["seconds"] = stats->seconds;
+    out["cpu_seconds"] = stats->cpuSeconds;
+    out["threads"] = threads;
+    out["tiles"] = stats->tiles;
+    out["counters"] = countersDict(stats->counters);
+    out["scene"] = resolvedScene(j, scene, f);
+    return out;
+}
+
+}  // namespace
+
+void bindRender(py::module_& m) {
+    m.def("render", &renderScene, py::arg("scene"), py::arg("dataset").none(true),
+          py::arg("threads") = 0,
+          "Renders one frame of `scene` (a dict of scene-file fields) over `dataset` (else the "
+          "scene's \"dataset\"); returns a dict of NumPy arrays and statistics. The GIL is "
+          "released while it renders.");
+}
+
+}  // namespace vmdsm::python

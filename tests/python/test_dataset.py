@@ -1,0 +1,97 @@
+"""vmdsm.open/info, vmdsm.gen and vmdsm.brick against the vmdsm program and the header."""
+
+import json
+import subprocess
+
+import numpy as np
+import pytest
+
+import vmdsm
+from conftest import run
+
+
+def test_info_is_the_header(sphere8, program):
+    info = sphere8.info()
+    assert info["dims"] == (64, 64, 64)
+    assert sphere8.dims == (64, 64, 64)
+    assert sphere8.voxel_type == "uint8" and sphere8.dtype == np.uint8
+    assert sphere8.brick_levels == (4, 4, 2) and sphere8.brick_edge == 32
+    assert sphere8.bricks == (2, 2, 2) and sphere8.num_bricks == 8
+    assert sphere8.padded_dims == (64, 64, 64)
+    assert sphere8.timesteps == 1 and sphere8.timestep is None
+    assert sphere8.provenance["kind"] == "sphere"
+    # The same header `vmdsm info --json` prints.
+    r = run([program, "info", "--json", sphere8.path])
+    assert json.loads(r.stdout) == sphere8.header
+    lo, hi = sphere8.value_range
+    assert [lo, hi] == sphere8.header["value_range"]
+    assert vmdsm.info(sphere8.path)["value_range"] == sphere8.value_range
+    info["dims"] = None  # a copy
+    assert sphere8.dims == (64, 64, 64)
+
+
+def test_voxel_values_are_the_formula(sphere):
+    # float32 sphere: value = 20 - distance to the centre (31.5, 31.5, 31.5).
+    assert sphere.voxel(31, 31, 31) == pytest.approx(20 - np.sqrt(3 * 0.25), abs=1e-5)
+    assert sphere.voxel(0, 31, 31) == pytest.approx(20 - np.sqrt(31.5 ** 2 + 0.5), abs=1e-4)
+    assert sphere.voxel_type == "float32"
+
+
+def test_gen_writes_the_bytes_vmdsm_gen_writes(program, tmp_path):
+    py = vmdsm.gen("rm", tmp_path / "py.vmdsm", dims=(48, 40, 32), timestep=90, seed=7,
+                   brick_levels=(4, 4, 1), threads=2)
+    run([program, "gen", "rm", "--dims", "48", "40", "32", "--timestep", "90", "--seed", "7",
+         "--brick-levels", "4", "4", "1", "-o", str(tmp_path / "cli.vmdsm"), "--quiet"])
+    assert (tmp_path / "py.vmdsm").read_bytes() == (tmp_path / "cli.vmdsm").read_bytes()
+    assert py.timestep == 90 and py.brick_edge == 16 and py.dims == (48, 40, 32)
+
+
+def test_gen_kinds(tmp_path):
+    for kind in ("torus", "ml"):
+        d = vmdsm.gen(kind, tmp_path / f"{kind}.vmdsm", dims=24)
+        assert d.dims == (24, 24, 24)
+    assert vmdsm.open(tmp_path / "ml.vmdsm").voxel_type == "float32"
+
+
+def test_brick_raw_matches_vmdsm_brick(program, tmp_path):
+    rng = np.random.default_rng(3)
+    vol = rng.integers(0, 4000, size=(20, 24, 40), dtype=np.int16)  # z, y, x
+    raw = tmp_path / "v.raw"
+    vol.tofile(raw)
+    d = vmdsm.brick(raw, tmp_path / "py.vmdsm", dims=(40, 24, 20), type="int16",
+                    spacing=(1, 1, 2.5), memory="256M", threads=2)
+    run([program, "brick", str(raw), "--dims", "40", "24", "20", "--type", "int16", "--spacing",
+         "1", "1", "2.5", "-o", str(tmp_path / "cli.vmdsm"), "--quiet"])
+    cli = vmdsm.open(tmp_path / "cli.vmdsm")
+    assert d.dims == (40, 24, 20) and d.voxel_type == "int16" and d.spacing == (1.0, 1.0, 2.5)
+    assert d.value_range == (float(vol.min()), float(vol.max()))
+    assert d.value_range == cli.value_range
+    # The same voxels (the headers differ in their provenance: command and time).
+    a, b = (tmp_path / "py.vmdsm").read_bytes(), (tmp_path / "cli.vmdsm").read_bytes()
+    off = d.header["data_offset"]
+    assert a[off:] == b[off:]
+    assert d.voxel(5, 6, 7) == vol[7, 6, 5]
+    assert "vmdsm.brick(" in d.provenance["command"]
+    assert d.report["threads"] == 2 and d.report["seconds"] >= 0
+
+
+def test_dataset_lifetime(sphere8):
+    d = vmdsm.open(sphere8.path)
+    with d:
+        assert not d.closed
+        d.render(image={"width": 8, "height": 8})
+    assert d.closed
+    with pytest.raises(vmdsm.Error, match="closed"):
+        d.render(image={"width": 8, "height": 8})
+    assert "closed" in repr(d)
+
+
+def test_the_module_from_a_fresh_interpreter(sphere8):
+    """Import, render and exit in a child process: nothing is left that hangs or crashes at
+    interpreter shutdown (the render threads, the exception classes)."""
+    import sys
+    code = ("import vmdsm; d = vmdsm.open(%r); f = d.render(threads=2, image={'width': 16, "
+            "'height': 16}); print(int(f.mask.sum()))" % sphere8.path)
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert int(r.stdout) > 0
