@@ -32,7 +32,12 @@ namespace {
 
 constexpr uint32_t kHeaderLimit = 8 * 1024;
 constexpr uint64_t kBodyLimit = 4 * 1024;
-constexpr auto kHttpTimeout = std::chrono::seconds(30);
+constexpr auto kHttpTimeout = std::chrono::seconds(30);  // writing a response
+// Reading one request (head and body): a connection that has not sent a whole request this
+// long after it opened, or after its last response, is closed. A slowloris gets no longer.
+constexpr auto kRequestTimeout = std::chrono::seconds(5);
+// Connections waiting for a request (idle keep-alive or a partial head) from one source address.
+constexpr int kMaxWaitingPerSource = 16;
 constexpr uint64_t kWsReadLimit = 1024 * 1024;  // larger messages close the connection
 constexpr size_t kMaxQueuedMessages = 64;       // a page that stops reading is disconnected
 constexpr const char* kServerName = "vmdsm-view";
@@ -75,6 +80,9 @@ struct ViewerServer::Impl {
         : source(std::move(s)), options(std::move(o)), token(std::move(t)) {}
 
     void doAccept();
+    // Makes room for a new connection from `peerAddress` (http_server.cpp, "Admission"); false when
+    // the newcomer must be refused.
+    bool admit(const std::string& peerAddress);
     void closeAll();
     template <typename V>
     void prune(V& v) {
@@ -258,8 +266,11 @@ private:
 // One HTTP connection: reads requests, checks the token, serves the page or upgrades to /ws.
 class HttpSession : public std::enable_shared_from_this<HttpSession> {
 public:
-    HttpSession(tcp::socket socket, ViewerServer::Impl* impl)
-        : stream_(std::move(socket)), impl_(impl), slot_(std::make_unique<ConnectionSlot>(impl)) {}
+    HttpSession(tcp::socket socket, ViewerServer::Impl* impl, std::string source)
+        : stream_(std::move(socket)),
+          impl_(impl),
+          slot_(std::make_unique<ConnectionSlot>(impl)),
+          source_(std::move(source)) {}
 
     void run() {
         impl_->prune(impl_->httpSessions);
@@ -274,17 +285,31 @@ public:
         stream_.socket().close(ec);
     }
 
+    // Network thread. Waiting for a request (idle or a partial head): one that may be evicted.
+    bool waiting() const { return waiting_ && slot_ != nullptr; }
+    const std::string& source() const { return source_; }
+    // Gives up the connection slot now (so the newcomer that needs it is counted at once, not
+    // when the aborted read's handler runs) and closes the socket.
+    void evict() {
+        slot_.reset();
+        waiting_ = false;
+        close();
+    }
+
 private:
     void doRead() {
         parser_.emplace();
         parser_->header_limit(kHeaderLimit);
         parser_->body_limit(kBodyLimit);
-        stream_.expires_after(kHttpTimeout);
+        stream_.expires_after(kRequestTimeout);
+        waiting_ = true;
         http::async_read(stream_, buffer_, *parser_,
                          beast::bind_front_handler(&HttpSession::onRead, shared_from_this()));
     }
 
     void onRead(beast::error_code ec, std::size_t) {
+        waiting_ = false;
+        if (!slot_) return;  // evicted; the socket is closed
         if (ec == http::error::end_of_stream || ec == beast::error::timeout ||
             ec == asio::error::operation_aborted || impl_->stopping.load()) {
             close();
@@ -384,12 +409,45 @@ private:
 
     beast::tcp_stream stream_;
     ViewerServer::Impl* impl_;
-    std::unique_ptr<ConnectionSlot> slot_;
+    std::unique_ptr<ConnectionSlot> slot_;  // null once evicted (or handed to the WebSocket)
+    std::string source_;                    // the peer's address, without the port
+    bool waiting_ = false;                  // an async_read of a request is in flight
     beast::flat_buffer buffer_;
     std::optional<http::request_parser<http::string_body>> parser_;
 };
 
 // ---------------------------------------------------------------------------------------------
+
+// Admission. Idle or partial-header connections are what a stranger without the token can hold,
+// so they are the ones bounded: at most kMaxWaitingPerSource per source address, and the
+// maxConnections bound on all TCP connections. At either bound the oldest connection that is
+// waiting for a request (of that source first) is evicted, rather than the newcomer refused:
+// on loopback (and behind a NAT or a proxy) the real browser shares its source with whoever
+// holds the idle connections, so refusing newcomers would lock it out for as long as the
+// stranger likes, while a real client sends its request the moment it connects and is served
+// before it could become the oldest. Only when nothing may be evicted (every connection a
+// viewer or busy answering) is the newcomer closed. A connection being answered or upgraded to
+// a WebSocket (token checked) is never evicted.
+bool ViewerServer::Impl::admit(const std::string& peerAddress) {
+    prune(httpSessions);
+    auto evictOldest = [&](bool sameSource) {
+        for (auto& w : httpSessions) {
+            auto s = w.lock();
+            if (s && s->waiting() && (!sameSource || s->source() == peerAddress)) {
+                s->evict();
+                return true;
+            }
+        }
+        return false;
+    };
+    int waitingFromSource = 0;
+    for (auto& w : httpSessions)
+        if (auto s = w.lock(); s && s->waiting() && s->source() == peerAddress) ++waitingFromSource;
+    if (waitingFromSource >= kMaxWaitingPerSource) evictOldest(true);
+    if (connections.load() >= options.maxConnections && !evictOldest(true) && !evictOldest(false))
+        return false;
+    return true;
+}
 
 void ViewerServer::Impl::doAccept() {
     acceptor.async_accept(ioc, [this](beast::error_code ec, tcp::socket socket) {
@@ -403,11 +461,14 @@ void ViewerServer::Impl::doAccept() {
             });
             return;
         }
-        if (connections.load() >= options.maxConnections) {
+        beast::error_code addressError;
+        const auto peer = socket.remote_endpoint(addressError);
+        std::string address = addressError ? std::string("?") : peer.address().to_string();
+        if (!admit(address)) {
             beast::error_code ignored;
             socket.close(ignored);
         } else {
-            std::make_shared<HttpSession>(std::move(socket), this)->run();
+            std::make_shared<HttpSession>(std::move(socket), this, std::move(address))->run();
         }
         doAccept();
     });

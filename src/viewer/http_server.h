@@ -4,9 +4,12 @@
 // Security (docs/viewer.md, "Security model"): binds to loopback unless told otherwise; every
 // request, the WebSocket upgrade included, must carry ?token=<AccessToken> or is answered 403
 // before anything else is looked at; a WebSocket upgrade whose Origin header does not name this
-// server is refused (403); request heads are limited to 8 KiB and bodies to 4 KiB, idle HTTP
-// connections time out after 30 s, at most `maxConnections` TCP connections and `maxViewers`
-// WebSocket connections are served at once (503 beyond). Responses carry a strict
+// server is refused (403); request heads are limited to 8 KiB and bodies to 4 KiB; a request
+// must arrive whole within 5 s of the connection opening (or of the last response), at most 16
+// connections per source address wait for a request and at most `maxConnections` TCP
+// connections are open, the oldest waiting one evicted to make room (http_server.cpp,
+// "Admission", says why evicting and not refusing); at most `maxViewers` WebSocket connections
+// are served at once (503 beyond). Responses carry a strict
 // Content-Security-Policy (the page loads nothing from anywhere), no-store and no-referrer.
 //
 // Threads: one network thread ("vmdsm-http", started by start(), joined by stop()) runs every

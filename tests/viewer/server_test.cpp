@@ -335,6 +335,72 @@ TEST_F(ServerTest, StopClosesConnectionsAndJoinsEveryThread) {
     server_->stop();  // idempotent
 }
 
+// Strangers without the token hold 200 connections, half idle and half in the middle of a
+// request head (issue 18 item 7): a client with the token is still served within a second, on a
+// fresh connection from the same (loopback) source. Before, 64 such connections filled the
+// connection limit and every newcomer was closed until their 30 s timeout.
+TEST_F(ServerTest, ARealClientIsServedWithin1sWhile200IdleConnectionsAreOpen) {
+    startServer(std::make_shared<FakeSource>());
+    const tcp::endpoint ep(asio::ip::make_address("127.0.0.1"), server_->port());
+    asio::io_context ioc;
+    std::vector<tcp::socket> held;
+    for (int i = 0; i < 200; ++i) {
+        tcp::socket s(ioc);
+        beast::error_code ec;
+        s.connect(ep, ec);
+        ASSERT_FALSE(ec) << ec.message();
+        if (i % 2) asio::write(s, asio::buffer(std::string("GET /?token=x HTTP/1.1\r\nHost: a\r\n")), ec);
+        held.push_back(std::move(s));
+    }
+    std::this_thread::sleep_for(200ms);  // the server has accepted them all
+    for (int attempt = 0; attempt < 3; ++attempt) {
+        const auto t0 = std::chrono::steady_clock::now();
+        beast::tcp_stream stream(ioc);
+        stream.expires_after(3s);
+        beast::error_code ec;
+        stream.connect(ep, ec);
+        ASSERT_FALSE(ec) << ec.message();
+        http::request<http::string_body> req{http::verb::get, "/?" + tokenQuery(), 11};
+        req.set(http::field::host, "127.0.0.1:" + std::to_string(server_->port()));
+        http::write(stream, req, ec);
+        ASSERT_FALSE(ec) << ec.message();
+        beast::flat_buffer buf;
+        http::response<http::string_body> res;
+        http::read(stream, buf, res, ec);
+        const auto took = std::chrono::steady_clock::now() - t0;
+        ASSERT_FALSE(ec) << "the real request was not answered: " << ec.message();
+        EXPECT_EQ(res.result_int(), 200);
+        EXPECT_LT(took, 1s) << std::chrono::duration_cast<std::chrono::milliseconds>(took).count()
+                            << " ms";
+    }
+}
+
+// A connection that does not finish its request head is closed after the request deadline
+// (5 s), not the old 30 s, however slowly it keeps trickling bytes.
+TEST_F(ServerTest, APartialRequestHeadIsClosedAfterTheRequestDeadline) {
+    startServer(std::make_shared<FakeSource>());
+    asio::io_context ioc;
+    tcp::socket s(ioc);
+    s.connect(tcp::endpoint(asio::ip::make_address("127.0.0.1"), server_->port()));
+    const auto t0 = std::chrono::steady_clock::now();
+    beast::error_code ec;
+    asio::write(s, asio::buffer(std::string("GET / HTTP/1.1\r\n")), ec);
+    bool closed = false;
+    while (!closed && std::chrono::steady_clock::now() - t0 < 10s) {
+        std::this_thread::sleep_for(250ms);
+        asio::write(s, asio::buffer(std::string("X-Slow: a\r\n")), ec);
+        if (ec) closed = true;
+        s.non_blocking(true);
+        char b;
+        s.read_some(asio::buffer(&b, 1), ec);
+        if (ec && ec != asio::error::would_block) closed = true;
+    }
+    const auto took = std::chrono::steady_clock::now() - t0;
+    EXPECT_TRUE(closed);
+    EXPECT_GE(took, 4s);
+    EXPECT_LT(took, 8s);
+}
+
 TEST_F(ServerTest, RefusesABadBindAddress) {
     ServerOptions opt;
     opt.bind = "not-an-address";

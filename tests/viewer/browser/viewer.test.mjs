@@ -10,6 +10,7 @@
 //
 // Exit status 0 when every check passes, 1 otherwise (each failure is printed).
 import { spawn } from 'node:child_process';
+import { connect } from 'node:net';
 import { mkdtempSync, readFileSync, rmSync } from 'node:fs';
 import { tmpdir } from 'node:os';
 import { join } from 'node:path';
@@ -91,7 +92,22 @@ try {
   const requests = [];
   page.on('request', (r) => requests.push(r.url()));
 
-  await page.goto(viewer.url);
+  // Strangers without the token hold 200 connections, half idle and half in the middle of a
+  // request head, while the page loads (issue 18 item 7; docs/viewer.md "Security model"):
+  // the page and its WebSocket are still served at once. Before, 64 of them locked it out.
+  const held = await Promise.all(Array.from({ length: 200 }, (_, i) => new Promise((resolve) => {
+    const s = connect(Number(url.port), url.hostname);
+    s.on('error', () => {});
+    s.on('connect', () => {
+      if (i % 2) s.write('GET /?token=x HTTP/1.1\r\nHost: a\r\n');
+      resolve(s);
+    });
+  })));
+  await sleep(200);
+  const loadStart = Date.now();
+  await page.goto(viewer.url, { timeout: 5000 });
+  const gotoMs = Date.now() - loadStart;
+  check(gotoMs < 2000, 'the page loads while 200 idle connections are held', `${gotoMs} ms`);
   const V = (expr) => page.evaluate(`window.vmdsmViewer.${expr}`);
   const waitFinal = async (afterSeq, what) => {
     try {
@@ -119,6 +135,9 @@ try {
   });
 
   await waitFinal(1, 'first frame');
+  const loadMs = Date.now() - loadStart;
+  check(loadMs < 5000, 'and shows its first frame (its WebSocket was served too)', `${loadMs} ms`);
+  for (const s of held) s.destroy();
   check((await V('framesShown')) >= 1, 'the first frame is shown');
   const t0 = await thumb();
   const spread = Math.max(...t0) - Math.min(...t0);
