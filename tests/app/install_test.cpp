@@ -98,6 +98,29 @@ TEST(Install, IntoATemporaryPrefix) {
                     .count("--isovalue"));
     EXPECT_TRUE(complete(script, {"brick", "-"}).count("-o"));
 
+#if VMDSM_HAVE_PYTHON
+    // The Python module: the package under <prefix>/VMDSM_PYTHON_INSTALL_DIR, importable from
+    // there, and finding the installed program (not the build tree's) for its sessions.
+    const fs::path site = prefix.path() / VMDSM_PYTHON_INSTALL_DIR;
+    ASSERT_TRUE(fs::exists(site / "vmdsm" / "__init__.py")) << "no vmdsm package in " << site;
+    bool extension = false;
+    for (const auto& e : fs::directory_iterator(site / "vmdsm"))
+        extension |= e.path().filename().string().rfind("_vmdsm.", 0) == 0;
+    EXPECT_TRUE(extension) << "no _vmdsm extension in " << site / "vmdsm";
+    const ProgramResult py = runProgram(
+        {"env", "PYTHONPATH=" + site.string(), VMDSM_PYTHON_EXECUTABLE, "-s", "-c",
+         "import os, vmdsm; print(os.path.dirname(vmdsm.__file__)); print(vmdsm.program()); "
+         "print(vmdsm.__version__)"},
+        std::chrono::seconds(60), prefix.file("python.log"));
+    ASSERT_EQ(py.status, 0) << py.output;
+    std::istringstream lines(py.output);
+    std::string where, program;
+    std::getline(lines, where);
+    std::getline(lines, program);
+    EXPECT_TRUE(fs::equivalent(where, site / "vmdsm")) << py.output;
+    EXPECT_TRUE(fs::equivalent(program, bin)) << py.output;
+#endif
+
 #if VMDSM_HAVE_HELP2MAN
     const fs::path man = prefix.path() / "share/man/man1";
     std::vector<std::string> pages = {"vmdsm"};
