@@ -20,7 +20,7 @@ option(VMDSM_BUILD_BENCH "Build the benchmark programs of bench/" ON)
 # (cluster, viewer, app) and their multi-process tests run once, in the release build.
 option(VMDSM_LIBRARIES_ONLY "Build only base..render and their unit tests (no programs)" OFF)
 set(vmdsm_folders base volume net vmdsm render cluster viewer app python)
-set(vmdsm_test_folders ${vmdsm_folders})
+set(vmdsm_test_folders ${vmdsm_folders} mpi)
 if(VMDSM_LIBRARIES_ONLY)
   # src/app stops after its DSM-flags library (vmdsm_dsm_cli), which vmdsm_tests links.
   set(vmdsm_folders base volume net vmdsm render app)

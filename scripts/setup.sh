@@ -5,7 +5,7 @@ set -euo pipefail
 
 PACKAGES=(
   build-essential cmake ninja-build pkg-config git
-  clang                 # the -Wthread-safety build of the annotated libraries in .ci/run
+  clang                 # CI's sanitizer build (ASan, UBSan and -Wthread-safety) in .ci/run
   liburing-dev          # io_uring (message layer, brick reads)
   libglm-dev            # vector maths
   libopenimageio-dev    # PNG / EXR output
@@ -21,7 +21,8 @@ PACKAGES=(
   libssl-dev            # HMAC-SHA256 peer authentication
   libboost-dev          # Boost.Beast HTTP/WebSocket for the viewer
   libjpeg-dev           # JPEG frames for the viewer
-  openmpi-bin           # `mpirun` launch tests
+  openmpi-bin libopenmpi-dev  # `mpirun` launch tests; the MPI bootstrap built with Open MPI
+  mpich libmpich-dev    # ... and with MPICH (a second program, vmdsm-mpich, for the tests)
   python3 python3-matplotlib  # plots in docs/
   python3-dev pybind11-dev python3-pybind11  # the Python module (import vmdsm; docs/python.md)
   python3-numpy python3-pytest  # its arrays and its tests (tests/python)

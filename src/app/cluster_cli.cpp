@@ -2,6 +2,7 @@
 
 #include <cmath>
 
+#include "app/cluster_bootstrap.h"
 #include "app/deprecated_alias.h"
 #include "app/dsm_cli.h"
 #include "app/net_options.h"
@@ -197,7 +198,7 @@ int runSessionCommand(const ClusterCliArgs& a, const SessionOutputs& out) {
         std::fprintf(stderr, "vmdsm session: error: %s\n", opts.message().c_str());
         return 1;
     }
-    auto cluster = net::resolveCluster(a.net);
+    auto cluster = app::resolveCluster(a.net);
     if (!cluster) {
         std::fprintf(stderr, "vmdsm session: error: %s\n", cluster.message().c_str());
         return 1;

@@ -13,6 +13,7 @@
 #include <thread>
 #include <vector>
 
+#include "app/cluster_bootstrap.h"
 #include "app/commands.h"
 #include "app/net_options.h"
 #include "net/communicator.h"
@@ -48,7 +49,7 @@ struct PeerState {
 };
 
 int runNetTest(const NetTestOptions& o) {
-    auto cfg = net::resolveCluster(o.cluster);
+    auto cfg = app::resolveCluster(o.cluster);
     if (!cfg) {
         std::fprintf(stderr, "net-test: error: %s\n", cfg.message().c_str());
         return 1;

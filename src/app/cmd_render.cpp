@@ -25,6 +25,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "app/cluster_bootstrap.h"
 #include "app/cluster_cli.h"
 #include "app/commands.h"
 #include "app/dataset_input.h"
@@ -343,7 +344,7 @@ int runRender(const RenderOptions& o) {
         vol.emplace(std::move(*opened));
     }
     {
-        auto cluster = net::resolveCluster(o.cluster.net);
+        auto cluster = app::resolveCluster(o.cluster.net);
         if (!cluster) return error(cluster.message());
         if (cluster->size > 1) {
             vol.reset();

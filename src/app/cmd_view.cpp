@@ -38,6 +38,7 @@
 #include <iterator>
 #include <vector>
 
+#include "app/cluster_bootstrap.h"
 #include "app/cluster_cli.h"
 #include "app/commands.h"
 #include "app/dataset_input.h"
@@ -280,7 +281,7 @@ int runView(const ViewArgs& a) {
             return 1;
         }
     }
-    auto cfg = net::resolveCluster(a.cluster.net);
+    auto cfg = app::resolveCluster(a.cluster.net);
     if (!cfg) {
         std::fprintf(stderr, "vmdsm view: error: %s\n", cfg.message().c_str());
         return 1;

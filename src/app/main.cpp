@@ -8,6 +8,7 @@
 
 #include <CLI/CLI.hpp>
 
+#include "app/cluster_bootstrap.h"
 #include "app/commands.h"
 #include "app/version.h"
 #include "volume/dataset_writer.h"
@@ -27,6 +28,7 @@ int main(int argc, char** argv) {
     std::signal(SIGINT, onSignal);
     std::signal(SIGTERM, onSignal);
     std::signal(SIGHUP, onSignal);
+    vmdsm::app::installMpiBootstrap();  // a no-op in a program built without MPI
 
     CLI::App app{
         "vmdsm: distributed interactive isosurface and MIP ray tracing of scalar volumes larger "
