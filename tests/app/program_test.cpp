@@ -29,7 +29,10 @@ TEST(Program, VersionNamesTheProjectVersionAndTheGitRevision) {
     const RunResult r = runVmdsm("--version");
     ASSERT_EQ(r.status, 0) << r.err;
     std::smatch m;
-    const std::regex form(R"(vmdsm (\d+\.\d+\.\d+) \(git ([0-9a-f]{7,40}|unknown)\)\n)");
+    // A program built with MPI also names it (docs/net.md, "Starting a cluster").
+    const std::regex form(
+        R"(vmdsm (\d+\.\d+\.\d+) \(git ([0-9a-f]{7,40}|unknown)\))"
+        R"((, MPI bootstrap: (Open MPI|MPICH))?\n)");
     ASSERT_TRUE(std::regex_match(r.out, m, form)) << r.out;
     // The version is CMake's project() version.
     const std::string cmake = readFile(std::string(VMDSM_SOURCE_DIR) + "/CMakeLists.txt");
