@@ -76,11 +76,13 @@ py::dict Dataset::info() const {
 double Dataset::defaultIsovalue() {
     if (otsu_) return *otsu_;
     auto v = volume();
+    double iso = 0;
     {
         py::gil_scoped_release unlocked;
-        otsu_ = viewer::otsuThreshold(viewer::computeHistogram(*v));
+        iso = viewer::otsuThreshold(viewer::computeHistogram(*v));
     }
-    return *otsu_;
+    otsu_ = iso;  // with the GIL again: two threads may both compute it, never write at once
+    return iso;
 }
 
 double Dataset::voxel(int64_t x, int64_t y, int64_t z) const {
