@@ -82,6 +82,32 @@ class Dataset:
         return self._native.voxel(_args.integer(x, "x"), _args.integer(y, "y"),
                                   _args.integer(z, "z"))
 
+    def read(self, x=None, y=None, z=None):
+        """Voxels as a NumPy array of the voxel type, indexed [z, y, x] (the order of a raw
+        file): each of x, y, z is None (all), a slice (step 1) or an int (that plane, the axis
+        dropped). ds.read(z=32) is the slice z = 32 as a (y, x) image for imshow."""
+        box, drop = [], []
+        for axis, (name, sel) in enumerate((("x", x), ("y", y), ("z", z))):
+            n = self._info["dims"][axis]
+            if sel is None:
+                box += [0, n]
+            elif isinstance(sel, slice):
+                lo, hi, step = sel.indices(n)
+                if step != 1:
+                    raise ValueError(f"{name}: only slices with step 1 are read")
+                if hi <= lo:
+                    raise ValueError(f"{name}: the slice {sel} selects no voxel of 0..{n - 1}")
+                box += [lo, hi]
+            else:
+                i = _args.integer(sel, name)
+                if i < -n or i >= n:
+                    raise ValueError(f"{name}: {i} is outside 0..{n - 1}")
+                i %= n
+                box += [i, i + 1]
+                drop.append(2 - axis)  # the array's axes are z, y, x
+        a = self._native.read(*box)
+        return a.squeeze(axis=tuple(drop)) if drop else a
+
     def render(self, scene=None, *, threads=None, **fields):
         """vmdsm.render(scene, dataset=self, ...): see there."""
         return render(scene, dataset=self, threads=threads, **fields)

@@ -1,5 +1,7 @@
 #include "python/dataset.h"
 
+#include <unistd.h>
+
 #include "app/dataset_input.h"
 #include "python/errors.h"
 #include "python/json_convert.h"
@@ -97,6 +99,46 @@ double Dataset::voxel(int64_t x, int64_t y, int64_t z) const {
     return v->voxel(uint64_t(x), uint64_t(y), uint64_t(z));
 }
 
+py::array Dataset::read(int64_t x0, int64_t x1, int64_t y0, int64_t y1, int64_t z0,
+                        int64_t z1) const {
+    auto v = volume();
+    const volume::Dims3& d = v->header().dims;
+    const int64_t lo[3] = {x0, y0, z0}, hi[3] = {x1, y1, z1};
+    const char* names[3] = {"x", "y", "z"};
+    for (int a = 0; a < 3; ++a)
+        if (lo[a] < 0 || hi[a] > int64_t(d[size_t(a)]) || lo[a] >= hi[a])
+            raiseValue(std::string(names[a]) + ": [" + std::to_string(lo[a]) + ", " +
+                       std::to_string(hi[a]) + ") is not a non-empty range within 0.." +
+                       std::to_string(d[size_t(a)]));
+    const volume::BrickLayout& l = v->layout();
+    const uint64_t nx = uint64_t(x1 - x0), ny = uint64_t(y1 - y0), nz = uint64_t(z1 - z0);
+    const uint64_t bytes = nx * ny * nz * l.voxelBytes();
+    const long pages = ::sysconf(_SC_PHYS_PAGES), page = ::sysconf(_SC_PAGESIZE);
+    const uint64_t memory = pages > 0 && page > 0 ? uint64_t(pages) * uint64_t(page) : 0;
+    if (memory > 0 && bytes > memory / 2)
+        raiseInvalid(fail("read: ", nx, " x ", ny, " x ", nz, " voxels are ", bytes,
+                          " bytes, more than half of this machine's memory"));
+    const std::string dtype(volume::voxelTypeName(l.voxelType()));
+    py::array out(py::dtype(dtype), {py::ssize_t(nz), py::ssize_t(ny), py::ssize_t(nx)});
+    auto* dst = static_cast<uint8_t*>(out.mutable_data());
+    {
+        py::gil_scoped_release unlocked;
+        volume::dispatchVoxel(l.voxelType(), [&](auto tag) {
+            using T = decltype(tag);
+            const T* src = reinterpret_cast<const T*>(v->data());
+            T* o = reinterpret_cast<T*>(dst);
+            const uint64_t *tx = l.tableX(), *ty = l.tableY(), *tz = l.tableZ();
+            for (uint64_t z = uint64_t(z0); z < uint64_t(z1); ++z)
+                for (uint64_t y = uint64_t(y0); y < uint64_t(y1); ++y) {
+                    const uint64_t base = ty[y] + tz[z];
+                    for (uint64_t x = uint64_t(x0); x < uint64_t(x1); ++x) *o++ = src[base + tx[x]];
+                }
+            return 0;
+        });
+    }
+    return out;
+}
+
 void bindDataset(py::module_& m) {
     py::class_<Dataset>(m, "Dataset",
                         "A bricked dataset opened read-only (vmdsm.open). Its file stays mapped "
@@ -113,6 +155,8 @@ void bindDataset(py::module_& m) {
              "start from")
         .def("voxel", &Dataset::voxel, py::arg("x"), py::arg("y"), py::arg("z"),
              "The value of one voxel")
+        .def("read", &Dataset::read, py::arg("x0"), py::arg("x1"), py::arg("y0"), py::arg("y1"),
+             py::arg("z0"), py::arg("z1"), "The voxels of a box as an array indexed [z, y, x]")
         .def("close", &Dataset::close);
 }
 

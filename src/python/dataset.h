@@ -13,6 +13,7 @@
 #include <optional>
 #include <string>
 
+#include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
 
 #include "volume/bricked_volume.h"
@@ -36,6 +37,12 @@ public:
     double defaultIsovalue();
     // The value of voxel (x, y, z); ValueError outside the dims.
     double voxel(int64_t x, int64_t y, int64_t z) const;
+    // The voxels of the box [x0, x1) x [y0, y1) x [z0, z1) as a NumPy array of the voxel type,
+    // indexed [z, y, x] (the file order of a raw volume), copied out of the bricks with the GIL
+    // released. ValueError for a box outside the dims or empty; vmdsm.InvalidArgument for one
+    // larger than half this machine's memory.
+    pybind11::array read(int64_t x0, int64_t x1, int64_t y0, int64_t y1, int64_t z0,
+                         int64_t z1) const;
     void close() { vol_.reset(); }
 
 private:

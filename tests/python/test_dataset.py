@@ -95,3 +95,29 @@ def test_the_module_from_a_fresh_interpreter(sphere8):
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr
     assert int(r.stdout) > 0
+
+
+def test_read_voxels(sphere, program, tmp_path):
+    whole = sphere.read()
+    assert whole.shape == (64, 64, 64) and whole.dtype == np.float32
+    z, y, x = np.mgrid[0:64, 0:64, 0:64]
+    expected = 20 - np.sqrt((x - 31.5) ** 2 + (y - 31.5) ** 2 + (z - 31.5) ** 2)
+    np.testing.assert_allclose(whole, expected, atol=1e-4)
+    plane = sphere.read(z=10)
+    assert plane.shape == (64, 64) and np.array_equal(plane, whole[10])
+    box = sphere.read(x=slice(3, 40), y=slice(-10, None), z=5)
+    assert np.array_equal(box, whole[5, 54:, 3:40])
+    assert sphere.read(x=1, y=2, z=3) == pytest.approx(sphere.voxel(1, 2, 3))
+    # A raw volume comes back as it went in (int16, padded bricks cut off).
+    vol = np.arange(30 * 20 * 10, dtype=np.int16).reshape(10, 20, 30)
+    vol.tofile(tmp_path / "r.raw")
+    d = vmdsm.brick(tmp_path / "r.raw", tmp_path / "r.vmdsm", dims=(30, 20, 10), type="int16")
+    assert np.array_equal(d.read(), vol)
+    with pytest.raises(ValueError, match="x: 64 is outside"):
+        sphere.read(x=64)
+    with pytest.raises(ValueError, match="step 1"):
+        sphere.read(y=slice(0, 10, 2))
+    with pytest.raises(ValueError, match="selects no voxel"):
+        sphere.read(z=slice(10, 5))
+    with pytest.raises(ValueError, match="x: \\[0, 65\\)"):
+        sphere._native.read(0, 65, 0, 1, 0, 1)  # the extension checks too
