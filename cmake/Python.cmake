@@ -49,7 +49,8 @@ if(NOT VMDSM_PYTHON)
   endif()
   return()
 endif()
-set(VMDSM_PYTHON_EXECUTABLE ${Python3_EXECUTABLE} CACHE INTERNAL "The interpreter of the module and its tests")
+set(VMDSM_PYTHON_EXECUTABLE ${Python3_EXECUTABLE} CACHE INTERNAL
+    "The interpreter of the module and its tests")
 
 # The package directory under the install prefix: scikit-build-core installs into the wheel's
 # platlib root; otherwise the interpreter's own scheme for this prefix ("lib/python3.11/

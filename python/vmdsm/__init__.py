@@ -14,11 +14,11 @@ a wrong argument type or value raises TypeError/ValueError naming the argument.
 """
 
 from ._vmdsm import Error, InvalidArgument, MAX_TIMESTEP, __version__
-from ._api import (BRICK_FORMATS, GEN_KINDS, VOXEL_TYPES, Dataset, Frame, brick, gen, info,
-                   open, render)
+from ._api import (BRICK_FORMATS, GEN_KINDS, VOXEL_TYPES, Dataset, Frame, brick, brick_array,
+                   gen, info, open, render)
 from ._session import DSM_MODES, SCHEDULES, SessionResult, program, session, set_program
 
 __all__ = ["Error", "InvalidArgument", "MAX_TIMESTEP", "__version__", "BRICK_FORMATS",
-           "GEN_KINDS", "VOXEL_TYPES", "Dataset", "Frame", "brick", "gen", "info", "open",
-           "render", "DSM_MODES", "SCHEDULES", "SessionResult", "program", "session",
+           "GEN_KINDS", "VOXEL_TYPES", "Dataset", "Frame", "brick", "brick_array", "gen", "info",
+           "open", "render", "DSM_MODES", "SCHEDULES", "SessionResult", "program", "session",
            "set_program"]

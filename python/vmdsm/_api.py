@@ -291,8 +291,9 @@ def gen(kind="rm", output=None, *, dims=256, type=None, timestep=_vmdsm.MAX_TIME
     return Dataset._adopt(out)
 
 
-def brick(input, output, *, format="auto", array=None, dims=None, type=None, endian=None,  # noqa: A002
-          skip=0, brick_levels=None, spacing=None, memory="1G", threads=None, nan_to=None):
+def brick(input, output, *, format="auto", array=None, dims=None, type=None,  # noqa: A002
+          endian=None, skip=0, brick_levels=None, spacing=None, memory="1G", threads=None,
+          nan_to=None):
     """Imports a volume file into a bricked dataset (`vmdsm brick`), out of core, and opens it.
 
     input    the volume: raw, NRRD, MetaImage, NIfTI-1, VTK legacy, MRC/CCP4, a TIFF stack (a
@@ -339,5 +340,48 @@ def brick(input, output, *, format="auto", array=None, dims=None, type=None, end
     return Dataset._adopt(out, report)
 
 
-__all__ = ["Dataset", "Frame", "open", "info", "render", "gen", "brick", "VOXEL_TYPES",
-           "GEN_KINDS", "BRICK_FORMATS"]
+# NumPy sample types the raw importer reads (importers/import_source.h: int8, int32, uint32 and
+# float64 are converted to the nearest stored type, as for `vmdsm brick --type`).
+_ARRAY_TYPES = {"u1": "uint8", "i1": "int8", "u2": "uint16", "i2": "int16", "u4": "uint32",
+                "i4": "int32", "f4": "float32", "f8": "float64"}
+
+
+def brick_array(array, output, *, spacing=None, brick_levels=None, memory="1G", threads=None,
+                nan_to=None):
+    """Bricks a 3-D NumPy array indexed [z, y, x] (the order read() returns and a raw file
+    holds) into a dataset and opens it.
+
+    The dtype must be one of uint8, int8, uint16, int16, uint32, int32, float32, float64 (the
+    raw importer's; int8, the 32-bit integers and float64 are converted to the stored types as
+    `vmdsm brick` converts them). The array goes through a temporary raw file next to `output`,
+    which is removed afterwards. Other arguments as for brick().
+    """
+    import numpy
+    import tempfile
+    if not isinstance(array, numpy.ndarray):
+        raise TypeError(f"array: expected a numpy.ndarray, got {_args.type_name(array)}")
+    if array.ndim != 3:
+        raise ValueError(f"array: expected 3 dimensions (z, y, x), got {array.ndim}")
+    if array.size == 0:
+        raise ValueError(f"array: the shape {array.shape} holds no voxel")
+    key = f"{array.dtype.kind}{array.dtype.itemsize}"
+    if key not in _ARRAY_TYPES:
+        raise TypeError(f"array: dtype {array.dtype} is not one of "
+                        f"{', '.join(sorted(set(_ARRAY_TYPES.values())))}")
+    out = _args.path(output, "output")
+    endian = "big" if array.dtype.byteorder == ">" else "little"
+    nz, ny, nx = array.shape
+    fd, raw = tempfile.mkstemp(suffix=".raw", prefix=".vmdsm-array-",
+                               dir=os.path.dirname(os.path.abspath(out)))
+    try:
+        with builtins.open(fd, "wb") as f:
+            numpy.ascontiguousarray(array).tofile(f)
+        return brick(raw, out, format="raw", dims=(nx, ny, nz), type=_ARRAY_TYPES[key],
+                     endian=endian, spacing=spacing, brick_levels=brick_levels, memory=memory,
+                     threads=threads, nan_to=nan_to)
+    finally:
+        os.unlink(raw)
+
+
+__all__ = ["Dataset", "Frame", "open", "info", "render", "gen", "brick", "brick_array",
+           "VOXEL_TYPES", "GEN_KINDS", "BRICK_FORMATS"]

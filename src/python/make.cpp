@@ -75,7 +75,8 @@ void gen(const std::string& kindName, const std::string& output, const std::vect
                                                : volume::VoxelType::kUint8;
     if (type) {
         auto t = volume::parseVoxelType(*type);
-        if (!t) raiseValue("type: unknown voxel type '" + *type + "' (uint8, uint16, int16, float32)");
+        if (!t)
+            raiseValue("type: unknown voxel type '" + *type + "' (uint8, uint16, int16, float32)");
         spec.type = *t;
     }
     if (levels) spec.shape = brickShape(*levels);
@@ -208,7 +209,8 @@ void bindMake(py::module_& m) {
             if (!r) raiseInvalid(r.error());
             return *r;
         },
-        py::arg("text"), "'512M', '1.5GiB', '4096' as bytes (the --memory and --cache-bytes syntax)");
+        py::arg("text"),
+        "'512M', '1.5GiB', '4096' as bytes (the --memory and --cache-bytes syntax)");
     m.def("gen", &gen, py::arg("kind"), py::arg("output"), py::arg("dims"), py::arg("type"),
           py::arg("timestep"), py::arg("seed"), py::arg("brick_levels"), py::arg("threads"),
           py::arg("radius"), py::arg("minor_radius"), py::arg("scale"), py::arg("offset"),

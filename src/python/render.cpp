@@ -121,8 +121,9 @@ py::dict renderScene(const py::dict& sceneDict, Dataset* dataset, int threadsArg
                                  base::formatBytes(double(pixels * kBytesPerPixel)) +
                                  ", more than half of this machine's " +
                                  base::formatBytes(double(memory))));
-    const unsigned threads = threadsArg > 0 ? unsigned(threadsArg)
-                                            : std::max(1u, std::min(8u, std::thread::hardware_concurrency()));
+    const unsigned threads =
+        threadsArg > 0 ? unsigned(threadsArg)
+                       : std::max(1u, std::min(8u, std::thread::hardware_concurrency()));
 
     const py::ssize_t h = f.height, w = f.width;
     py::array_t<uint8_t> rgb({h, w, py::ssize_t(3)});

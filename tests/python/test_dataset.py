@@ -121,3 +121,42 @@ def test_read_voxels(sphere, program, tmp_path):
         sphere.read(z=slice(10, 5))
     with pytest.raises(ValueError, match="x: \\[0, 65\\)"):
         sphere._native.read(0, 65, 0, 1, 0, 1)  # the extension checks too
+
+
+def test_brick_array_round_trip(tmp_path):
+    rng = np.random.default_rng(5)
+    for dtype in (np.uint8, np.int16, np.uint16, np.float32):
+        vol = (rng.random((9, 17, 33)) * 200).astype(dtype)
+        d = vmdsm.brick_array(vol, tmp_path / f"{np.dtype(dtype).name}.vmdsm", spacing=(1, 2, 3))
+        assert d.voxel_type == np.dtype(dtype).name and d.dims == (33, 17, 9)
+        assert np.array_equal(d.read(), vol) and d.spacing == (1.0, 2.0, 3.0)
+    # Big-endian and non-contiguous input, converted types.
+    be = np.arange(8 * 8 * 8, dtype=">u2").reshape(8, 8, 8)
+    assert np.array_equal(vmdsm.brick_array(be, tmp_path / "be.vmdsm").read(), be)
+    t = np.arange(6 * 7 * 8, dtype=np.float64).reshape(8, 7, 6).transpose(2, 1, 0)
+    d = vmdsm.brick_array(t, tmp_path / "t.vmdsm")
+    assert d.voxel_type == "float32" and np.array_equal(d.read(), t.astype(np.float32))
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".vmdsm-array-")]
+
+
+def test_brick_array_wrong_dtypes_and_shapes(tmp_path):
+    out = tmp_path / "a.vmdsm"
+    with pytest.raises(TypeError, match="array: dtype complex128"):
+        vmdsm.brick_array(np.zeros((4, 4, 4), complex), out)
+    with pytest.raises(TypeError, match="array: dtype bool"):
+        vmdsm.brick_array(np.zeros((4, 4, 4), bool), out)
+    with pytest.raises(TypeError, match="array: dtype int64"):
+        vmdsm.brick_array(np.zeros((4, 4, 4), np.int64), out)
+    with pytest.raises(TypeError, match="array: dtype object"):
+        vmdsm.brick_array(np.zeros((4, 4, 4), object), out)
+    with pytest.raises(ValueError, match="3 dimensions"):
+        vmdsm.brick_array(np.zeros((4, 4), np.uint8), out)
+    with pytest.raises(ValueError, match="no voxel"):
+        vmdsm.brick_array(np.zeros((0, 4, 4), np.uint8), out)
+    with pytest.raises(TypeError, match="numpy.ndarray"):
+        vmdsm.brick_array([[[1]]], out)
+    with pytest.raises(vmdsm.Error, match="NaN"):
+        vmdsm.brick_array(np.full((4, 4, 4), np.nan, np.float32), out)
+    assert not out.exists()
+    assert vmdsm.brick_array(np.full((4, 4, 4), np.nan, np.float32), out, nan_to=0).value_range \
+        == (0.0, 0.0)

@@ -160,7 +160,8 @@ def test_brick_bad_values(tmp_path):
     with pytest.raises(ValueError, match="overwrite the input"):
         vmdsm.brick(raw, raw, dims=(10, 10, 10), type="uint8")
     assert not out.exists()
-    d = vmdsm.brick(raw, out, dims=(10, 10, 10), type="uint8", memory=512 << 20)  # bytes; the interpreter itself counts
+    # memory in bytes; the interpreter's own resident memory counts against it.
+    d = vmdsm.brick(raw, out, dims=(10, 10, 10), type="uint8", memory=512 << 20)
     assert d.dims == (10, 10, 10)
 
 
