@@ -252,7 +252,10 @@ def session(dataset=None, *, gen=None, nodes=1, session="builtin:fig9", scene=No
                 launch += ["--timeout", repr(limit)]
             cmd = launch + ["--"] + cmd
         cmd = [exe] + cmd
-        stdout, stderr, status = _run(cmd, None if limit is None else limit + 10)
+        # A cluster's launcher enforces the limit itself (and stops its ranks); the grace here
+        # only covers a launcher that does not exit.
+        wait = None if limit is None else (limit + 10 if nodes > 1 else limit)
+        stdout, stderr, status = _run(cmd, wait)
         if status != 0:
             raise _vmdsm.Error(_error_message(stderr, status))
         try:

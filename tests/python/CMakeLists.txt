@@ -4,6 +4,15 @@
 if(NOT TARGET _vmdsm)
   return()
 endif()
+# The tests need pytest, NumPy (and Pillow, through matplotlib, to read PNGs) in the module's
+# interpreter; without pytest or NumPy they are not registered, and configuring says so.
+execute_process(COMMAND ${VMDSM_PYTHON_EXECUTABLE} -c "import pytest, numpy"
+  RESULT_VARIABLE vmdsm_pytest_rc OUTPUT_QUIET ERROR_QUIET)
+if(NOT vmdsm_pytest_rc EQUAL 0)
+  message(STATUS "Python module tests: off, ${VMDSM_PYTHON_EXECUTABLE} lacks pytest or NumPy "
+                 "(apt-get install python3-pytest python3-numpy, or bash scripts/setup.sh)")
+  return()
+endif()
 file(GLOB VMDSM_PYTHON_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test_*.py)
 foreach(t ${VMDSM_PYTHON_TESTS})
   get_filename_component(name ${t} NAME_WE)

@@ -172,3 +172,39 @@ def test_scene_file_and_dataset_path(sphere, tmp_path):
 def test_transfer_function_is_not_faked(sphere):
     with pytest.raises(NotImplementedError, match="direct volume rendering"):
         vmdsm.render(top_view(), dataset=sphere, transfer_function=[(0, [0, 0, 0, 0])])
+
+
+def test_concurrent_renders_of_one_dataset(sphere):
+    """Several Python threads render the same Dataset at once (each call its own render
+    threads and framebuffer; the mapping is shared read-only): each gets the serial image."""
+    scenes = [top_view(isovalue=float(v)) for v in (0, 5, 10, 15)]
+    serial = [vmdsm.render(s, dataset=sphere, threads=1).rgb for s in scenes]
+    results = [None] * len(scenes)
+
+    def work(i):
+        results[i] = vmdsm.render(scenes[i], dataset=sphere, threads=1).rgb
+
+    threads = [threading.Thread(target=work, args=(i,)) for i in range(len(scenes))]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    for i, (a, b) in enumerate(zip(serial, results)):
+        assert b is not None and np.array_equal(a, b), f"scene {i} differs"
+    assert not np.array_equal(serial[0], serial[3])
+
+
+def test_close_while_another_thread_renders(sphere):
+    """close() during a render on another thread: the render finishes on the mapping it holds;
+    later uses raise vmdsm.Error."""
+    d = vmdsm.open(sphere.path)
+    scene = top_view(image={"width": 256, "height": 256}, method="reference")
+    out = {}
+    t = threading.Thread(target=lambda: out.update(f=d.render(scene, threads=1)))
+    t.start()
+    time.sleep(0.01)
+    d.close()
+    t.join()
+    assert np.array_equal(out["f"].rgb, vmdsm.render(scene, dataset=sphere, threads=2).rgb)
+    with pytest.raises(vmdsm.Error, match="closed"):
+        d.render(scene)

@@ -93,3 +93,38 @@ def test_program_is_found_next_to_the_module(program):
     vmdsm.set_program(None)
     # In the build tree the program sits two levels above the package (build/release/vmdsm).
     assert os.path.samefile(vmdsm.program(), program)
+
+
+def _processes_naming(marker):
+    n = 0
+    for pid in os.listdir("/proc"):
+        if pid.isdigit():
+            try:
+                with open(f"/proc/{pid}/cmdline", "rb") as f:
+                    n += marker.encode() in f.read()
+            except OSError:
+                pass
+    return n
+
+
+def test_timeout_stops_the_whole_cluster(tmp_path):
+    """A run that outlives `timeout` ends in vmdsm.Error, and no rank is left behind."""
+    import time
+    marker = str(tmp_path / "timeout-marker-frames")
+    t0 = time.monotonic()
+    with pytest.raises(vmdsm.Error, match="timed out"):
+        vmdsm.session(gen="rm", dims=160, nodes=3, session="builtin:fig9", repeat=50,
+                      width=256, height=256, frames_dir=marker, timeout=3)
+    assert time.monotonic() - t0 < 30
+    deadline = time.monotonic() + 10
+    while _processes_naming(marker) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert _processes_naming(marker) == 0
+    # One process: the module's own timeout stops it.
+    with pytest.raises(vmdsm.Error, match="no result within 2 s"):
+        vmdsm.session(gen="rm", dims=160, session="builtin:fig9", repeat=50, width=256,
+                      height=256, frames_dir=marker, timeout=2)
+    deadline = time.monotonic() + 10
+    while _processes_naming(marker) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert _processes_naming(marker) == 0
