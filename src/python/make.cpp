@@ -96,22 +96,19 @@ void gen(const std::string& kindName, const std::string& output, const std::vect
     spec.offset = finite(offset, "offset");
     const unsigned n = threadCount(threads);
 
+    // create() only checks the spec (sizes against the limits, radii): what it refuses is the
+    // caller's value, vmdsm.InvalidArgument; what generateDataset refuses is the file's.
+    auto vol = volume::ProceduralVolume::create(spec);
+    if (!vol) raiseInvalid(vol.error());
     Result<volume::VolumeHeader> header = fail("not generated");
     {
         py::gil_scoped_release unlocked;
-        auto vol = volume::ProceduralVolume::create(spec);
-        if (!vol) {
-            header = vol.error();
-        } else {
-            volume::GenerateOptions opt;
-            opt.threads = n;
-            opt.extraProvenance = {{"source", "procedural"},
-                                   {"command", volume::genCommandLine((*vol)->spec())}};
-            header = volume::generateDataset(**vol, output, opt);
-        }
+        volume::GenerateOptions opt;
+        opt.threads = n;
+        opt.extraProvenance = {{"source", "procedural"},
+                               {"command", volume::genCommandLine((*vol)->spec())}};
+        header = volume::generateDataset(**vol, output, opt);
     }
-    // A spec the generator refuses (a bad size, radius) is the caller's value.
-    if (!header && header.code() == ErrorCode::kInvalidArgument) raiseInvalid(header.error());
     if (!header) raise(header.error());
 }
 

@@ -130,6 +130,10 @@ def test_gen_bad_values(tmp_path):
         vmdsm.gen("sphere", out, dims=8, radius=float("nan"))
     with pytest.raises(ValueError, match="output"):
         vmdsm.gen("rm", dims=8)
+    with pytest.raises(vmdsm.InvalidArgument, match="exceeds the limit"):
+        vmdsm.gen("rm", out, dims=10 ** 6)
+    with pytest.raises(vmdsm.InvalidArgument, match="exceeds the limit"):
+        vmdsm.gen("rm", out, dims=(2 ** 40, 1, 1))
     with pytest.raises(vmdsm.Error, match="no-such-dir"):
         vmdsm.gen("rm", tmp_path / "no-such-dir" / "g.vmdsm", dims=8)
     assert not out.exists()
