@@ -11,6 +11,8 @@ scenes into NumPy arrays, and replay sessions over a local cluster (docs/python.
 Errors: vmdsm.Error (a RuntimeError) carries the library's message; vmdsm.InvalidArgument
 (both a vmdsm.Error and a ValueError) is a value the library refused, such as a scene field;
 a wrong argument type or value raises TypeError/ValueError naming the argument.
+
+`from vmdsm import *` leaves out vmdsm.open, which would hide the builtin open().
 """
 
 from ._vmdsm import Error, InvalidArgument, MAX_TIMESTEP, __version__
@@ -20,5 +22,5 @@ from ._session import DSM_MODES, SCHEDULES, SessionResult, program, session, set
 
 __all__ = ["Error", "InvalidArgument", "MAX_TIMESTEP", "__version__", "BRICK_FORMATS",
            "GEN_KINDS", "VOXEL_TYPES", "Dataset", "Frame", "brick", "brick_array", "gen", "info",
-           "open", "render", "DSM_MODES", "SCHEDULES", "SessionResult", "program", "session",
+           "render", "DSM_MODES", "SCHEDULES", "SessionResult", "program", "session",
            "set_program"]

@@ -147,6 +147,7 @@ class Frame:
     """One rendered frame: NumPy arrays, row 0 at the top of the image, and its statistics.
 
     rgb      (H, W, 3) uint8    the image (what `vmdsm render` writes as PNG, byte for byte)
+    rgb_float (H, W, 3) float32 the same before 8-bit quantisation (display values, 0..1)
     depth    (H, W) float32     hit distance along the ray, world units; 0 on a miss
     normals  (H, W, 3) float32  outward unit surface normal; 0 on a miss
     mask     (H, W) bool        a surface was hit (MIP: the ray met the volume)
@@ -159,7 +160,7 @@ class Frame:
                                 vmdsm.render(frame.scene) renders the same frame again
     """
 
-    __slots__ = ("rgb", "depth", "normals", "mask", "surface", "value", "seconds", "cpu_seconds",
+    __slots__ = ("rgb", "rgb_float", "depth", "normals", "mask", "surface", "value", "seconds", "cpu_seconds",
                  "threads", "tiles", "counters", "scene")
 
     def __init__(self, d):
@@ -169,6 +170,15 @@ class Frame:
     @property
     def width(self):
         return self.rgb.shape[1]
+
+    def save(self, path, *, aux=False):
+        """Writes the image as `vmdsm render -o path` does: PNG (8-bit RGB) or, for a name
+        ending in .exr, OpenEXR float RGB; with aux=True (EXR only) also the Z (depth), N.X,
+        N.Y, N.Z (normal) and mask channels of `vmdsm render --exr`."""
+        p = _args.path(path, "path")
+        if aux and not p.lower().endswith(".exr"):
+            raise ValueError("aux: the depth, normal and mask channels need an .exr file")
+        _vmdsm.write_frame(p, self.rgb_float, self.depth, self.normals, self.surface, bool(aux))
 
     @property
     def height(self):

@@ -17,6 +17,7 @@
 #include "python/dataset.h"
 #include "python/errors.h"
 #include "python/json_convert.h"
+#include "render/image_io.h"
 #include "render/scene.h"
 #include "render/view_json.h"
 
@@ -26,10 +27,9 @@ namespace py = pybind11;
 
 namespace {
 
-// The bytes one pixel costs here: the framebuffer's Pixel, the arrays handed back, and the
-// float staging of the colour conversion.
-constexpr uint64_t kBytesPerPixel =
-    sizeof(render::Pixel) + 3 + 4 + 12 + 1 + 4 + 4 + 3 * sizeof(float);
+// The bytes one pixel costs here: the framebuffer's Pixel and the arrays handed back (rgb,
+// rgb_float, depth, normals, mask, surface, value).
+constexpr uint64_t kBytesPerPixel = sizeof(render::Pixel) + 3 + 12 + 4 + 12 + 1 + 4 + 4;
 
 uint64_t physicalMemory() {
     const long pages = ::sysconf(_SC_PHYS_PAGES), page = ::sysconf(_SC_PAGESIZE);
@@ -127,12 +127,14 @@ py::dict renderScene(const py::dict& sceneDict, Dataset* dataset, int threadsArg
 
     const py::ssize_t h = f.height, w = f.width;
     py::array_t<uint8_t> rgb({h, w, py::ssize_t(3)});
+    py::array_t<float> rgbFloat({h, w, py::ssize_t(3)});
     py::array_t<float> depth({h, w});
     py::array_t<float> normals({h, w, py::ssize_t(3)});
     py::array_t<bool> mask({h, w});
     py::array_t<int32_t> surface({h, w});
     py::array_t<float> value({h, w});
     uint8_t* rgbOut = rgb.mutable_data();
+    float* rgbFloatOut = rgbFloat.mutable_data();
     float* depthOut = depth.mutable_data();
     float* normalOut = normals.mutable_data();
     bool* maskOut = mask.mutable_data();
@@ -165,9 +167,11 @@ py::dict renderScene(const py::dict& sceneDict, Dataset* dataset, int threadsArg
                 for (int y = 0; y < f.height && converted; ++y) {
                     for (int x = 0; x < f.width; ++x, ++i) {
                         const render::Pixel& p = fb.at(x, y);
-                        for (int c = 0; c < 3; ++c)
-                            staged[size_t(x) * 3 + size_t(c)] =
-                                std::isfinite(p.rgb[c]) ? p.rgb[c] : 0.0f;
+                        for (int c = 0; c < 3; ++c) {
+                            const float v = std::isfinite(p.rgb[c]) ? p.rgb[c] : 0.0f;
+                            staged[size_t(x) * 3 + size_t(c)] = v;
+                            rgbFloatOut[i * 3 + size_t(c)] = v;
+                        }
                         const bool hit = p.hit();
                         depthOut[i] = hit ? float(p.depth) : 0.0f;
                         for (int c = 0; c < 3; ++c)
@@ -188,6 +192,7 @@ py::dict renderScene(const py::dict& sceneDict, Dataset* dataset, int threadsArg
 
     py::dict out;
     out["rgb"] = rgb;
+    out["rgb_float"] = rgbFloat;
     out["depth"] = depth;
     out["normals"] = normals;
     out["mask"] = mask;
@@ -202,9 +207,52 @@ py::dict renderScene(const py::dict& sceneDict, Dataset* dataset, int threadsArg
     return out;
 }
 
+// Frame.save(): the frame's arrays back into a Framebuffer and through writeImage, so the file
+// is the one `vmdsm render` writes (PNG, EXR, and with `aux` EXR's Z, N and mask channels).
+void writeFrame(const std::string& path,
+                const py::array_t<float, py::array::c_style | py::array::forcecast>& rgb,
+                const py::array_t<float, py::array::c_style | py::array::forcecast>& depth,
+                const py::array_t<float, py::array::c_style | py::array::forcecast>& normals,
+                const py::array_t<int32_t, py::array::c_style | py::array::forcecast>& surface,
+                bool aux) {
+    if (rgb.ndim() != 3 || rgb.shape(2) != 3)
+        raiseValue("rgb_float: expected shape (height, width, 3)");
+    const py::ssize_t h = rgb.shape(0), w = rgb.shape(1);
+    if (h < 1 || w < 1 || h > 65536 || w > 65536) raiseValue("rgb_float: an empty or huge image");
+    if (depth.ndim() != 2 || depth.shape(0) != h || depth.shape(1) != w)
+        raiseValue("depth: expected shape (height, width) as rgb_float's");
+    if (normals.ndim() != 3 || normals.shape(0) != h || normals.shape(1) != w ||
+        normals.shape(2) != 3)
+        raiseValue("normals: expected shape (height, width, 3) as rgb_float's");
+    if (surface.ndim() != 2 || surface.shape(0) != h || surface.shape(1) != w)
+        raiseValue("surface: expected shape (height, width) as rgb_float's");
+    const float *c = rgb.data(), *d = depth.data(), *n = normals.data();
+    const int32_t* s = surface.data();
+    Status st;
+    {
+        py::gil_scoped_release unlocked;
+        render::Framebuffer fb(static_cast<int>(w), static_cast<int>(h));
+        size_t i = 0;
+        for (render::Pixel& p : fb.pixels()) {
+            for (int k = 0; k < 3; ++k) {
+                p.rgb[k] = c[i * 3 + size_t(k)];
+                p.normal[k] = n[i * 3 + size_t(k)];
+            }
+            p.depth = d[i];
+            p.surface = s[i];
+            ++i;
+        }
+        st = render::writeImage(fb, path, {.aux = aux});
+    }
+    check(st);
+}
+
 }  // namespace
 
 void bindRender(py::module_& m) {
+    m.def("write_frame", &writeFrame, py::arg("path"), py::arg("rgb_float"), py::arg("depth"),
+          py::arg("normals"), py::arg("surface"), py::arg("aux"),
+          "Writes a frame's arrays as `vmdsm render` writes its image (PNG or EXR)");
     m.def("render", &renderScene, py::arg("scene"), py::arg("dataset").none(true),
           py::arg("threads") = 0,
           "Renders one frame of `scene` (a dict of scene-file fields) over `dataset` (else the "

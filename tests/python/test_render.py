@@ -208,3 +208,25 @@ def test_close_while_another_thread_renders(sphere):
     assert np.array_equal(out["f"].rgb, vmdsm.render(scene, dataset=sphere, threads=2).rgb)
     with pytest.raises(vmdsm.Error, match="closed"):
         d.render(scene)
+
+
+def test_save_writes_what_vmdsm_render_writes(sphere8, program, tmp_path):
+    scene = {"dataset": sphere8.path, "isovalue": 140, "effects": ["phong"],
+             "image": {"width": 40, "height": 30}}
+    (tmp_path / "s.json").write_text(json.dumps(scene))
+    run([program, "render", str(tmp_path / "s.json"), "-o", str(tmp_path / "cli.png"), "--exr"])
+    f = vmdsm.render(scene)
+    f.save(tmp_path / "py.png")
+    f.save(tmp_path / "py.exr", aux=True)
+    assert (tmp_path / "py.png").read_bytes() == (tmp_path / "cli.png").read_bytes()
+    assert (tmp_path / "py.exr").read_bytes() == (tmp_path / "cli.exr").read_bytes()
+    assert f.rgb_float.dtype == np.float32 and f.rgb_float.shape == (30, 40, 3)
+    np.testing.assert_array_equal(np.clip(np.floor(f.rgb_float * 255 + 0.5), 0, 255), f.rgb)
+    with pytest.raises(ValueError, match="aux"):
+        f.save(tmp_path / "x.png", aux=True)
+    with pytest.raises(vmdsm.Error, match="no-dir"):
+        f.save(tmp_path / "no-dir" / "x.png")
+    from vmdsm import _vmdsm
+    with pytest.raises(ValueError, match="depth"):
+        _vmdsm.write_frame(str(tmp_path / "y.png"), f.rgb_float, f.depth[:5], f.normals,
+                           f.surface, False)
