@@ -11,9 +11,11 @@
 
 #include <algorithm>
 #include <cerrno>
+#include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <thread>
 
 #include "vmdsm/replicated_store.h"
 #include "vmdsm/userfaultfd.h"
@@ -456,8 +458,16 @@ Status PageDsm::reload(const BrickSource& source) {
                     " has another layout than the volume (", l.numBricks(), " bricks of ",
                     l.bytesPerBrick(), " bytes, not ", layout_.numBricks(), " of ",
                     layout_.bytesPerBrick(), ")");
+    // The handler wakes a faulting reader (UFFDIO_COPY) before it marks the unit present, so a
+    // reader that has just finished can find its last unit still "fetching" for a moment: wait
+    // for such states to settle (bounded) before calling it a fault in flight.
+    const auto settle = std::chrono::steady_clock::now() + std::chrono::seconds(2);
     for (uint64_t u = 0; u < numUnits_; ++u) {
-        const uint8_t s = state_[u].load(std::memory_order_acquire);
+        uint8_t s = state_[u].load(std::memory_order_acquire);
+        while ((s == kFetching || s == kEvicting) && std::chrono::steady_clock::now() < settle) {
+            std::this_thread::sleep_for(std::chrono::microseconds(200));
+            s = state_[u].load(std::memory_order_acquire);
+        }
         if (s == kFetching || s == kEvicting)
             return fail("page DSM reload on rank ", rank_, ": unit ", u, " (brick ",
                         u / unitsPerBrick_, ") is being ", s == kFetching ? "fetched" : "evicted",

@@ -18,13 +18,13 @@ add_test(NAME viewer_browser
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/browser/run.sh
           $<TARGET_FILE:vmdsm> $<TARGET_FILE:viewer_test_volume> ${CMAKE_CURRENT_BINARY_DIR}/browser)
 set_tests_properties(viewer_browser PROPERTIES LABELS browser SKIP_RETURN_CODE 77 TIMEOUT 300
-  RESOURCE_LOCK viewer_browser_workdir)
+  RESOURCE_LOCK viewer_browser_workdir RUN_SERIAL ON)
 # The same page over a cluster: `vmdsm view --nodes 3 --dsm page` (supervisor + two workers).
 add_test(NAME viewer_browser_cluster
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/browser/run.sh
           $<TARGET_FILE:vmdsm> $<TARGET_FILE:viewer_test_volume> ${CMAKE_CURRENT_BINARY_DIR}/browser)
 set_tests_properties(viewer_browser_cluster PROPERTIES LABELS browser SKIP_RETURN_CODE 77 TIMEOUT 300
-  RESOURCE_LOCK viewer_browser_workdir ENVIRONMENT "VMDSM_VIEWER_ARGS=--nodes 3 --dsm page;VMDSM_VIEWER_NODE=rank 1")
+  RESOURCE_LOCK viewer_browser_workdir RUN_SERIAL ON ENVIRONMENT "VMDSM_VIEWER_ARGS=--nodes 3 --dsm page;VMDSM_VIEWER_NODE=rank 1")
 
 # cluster_source_test.cpp starts worker processes of the real program (`vmdsm view --rank r …`).
 if(TARGET vmdsm)

@@ -80,7 +80,10 @@ TEST(VolumeStoreReload, EveryModeServesTheNewSourceEverywhere) {
             EXPECT_GT(p->stats().cachedBytes, 0u) << name;
         }
         // Every rank switches to "B" (between frames: nothing reads meanwhile).
-        for (auto& s : stores) ASSERT_TRUE(s->reload(*b).ok()) << name;
+        for (auto& s : stores) {
+            Status st = s->reload(*b);
+            ASSERT_TRUE(st.ok()) << name << ": " << st.message();
+        }
         if (PageDsm* p = stores[0]->page()) {
             EXPECT_EQ(p->stats().cachedBytes, 0u) << name << ": cached pages survived";
             EXPECT_FALSE(p->isResident(l.bytesPerBrick() * 1)) << name;  // brick 1: rank 1's
