@@ -17,10 +17,10 @@ a wrong argument type or value raises TypeError/ValueError naming the argument.
 
 from ._vmdsm import Error, InvalidArgument, MAX_TIMESTEP, __version__
 from ._api import (BRICK_FORMATS, GEN_KINDS, VOXEL_TYPES, Dataset, Frame, brick, brick_array,
-                   gen, info, open, render)
+                   gen, info, open, read_image, render)
 from ._session import DSM_MODES, SCHEDULES, SessionResult, program, session, set_program
 
 __all__ = ["Error", "InvalidArgument", "MAX_TIMESTEP", "__version__", "BRICK_FORMATS",
            "GEN_KINDS", "VOXEL_TYPES", "Dataset", "Frame", "brick", "brick_array", "gen", "info",
-           "render", "DSM_MODES", "SCHEDULES", "SessionResult", "program", "session",
+           "read_image", "render", "DSM_MODES", "SCHEDULES", "SessionResult", "program", "session",
            "set_program"]

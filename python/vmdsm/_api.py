@@ -350,6 +350,13 @@ def brick(input, output, *, format="auto", array=None, dims=None, type=None,  # 
     return Dataset._adopt(out, report)
 
 
+def read_image(path):
+    """An image file vmdsm wrote (vmdsm render, Frame.save, a session's frames_dir): its
+    channels as a dict {name: (H, W) float32 array}, e.g. R, G, B (PNG: 0..1) and, in an EXR
+    with the auxiliary channels, Z, N.X, N.Y, N.Z and mask. Read through OpenImageIO."""
+    return _vmdsm.read_image(_args.path(path, "path"))
+
+
 # NumPy sample types the raw importer reads (importers/import_source.h: int8, int32, uint32 and
 # float64 are converted to the nearest stored type, as for `vmdsm brick --type`).
 _ARRAY_TYPES = {"u1": "uint8", "i1": "int8", "u2": "uint16", "i2": "int16", "u4": "uint32",
@@ -393,5 +400,6 @@ def brick_array(array, output, *, spacing=None, brick_levels=None, memory="1G", 
         os.unlink(raw)
 
 
-__all__ = ["Dataset", "Frame", "open", "info", "render", "gen", "brick", "brick_array",
+__all__ = ["Dataset", "Frame", "open", "info", "render", "read_image", "gen", "brick",
+           "brick_array",
            "VOXEL_TYPES", "GEN_KINDS", "BRICK_FORMATS"]

@@ -247,9 +247,33 @@ void writeFrame(const std::string& path,
     check(st);
 }
 
+// An image file (PNG, EXR, ...) through OpenImageIO as {channel name: (H, W) float32}.
+py::dict readFrame(const std::string& path) {
+    Result<render::Image> img = fail("not read");
+    {
+        py::gil_scoped_release unlocked;
+        img = render::readImage(path);
+    }
+    if (!img) raise(img.error());
+    py::dict out;
+    const py::ssize_t h = img->height, w = img->width;
+    for (int c = 0; c < img->channels; ++c) {
+        py::array_t<float> a({h, w});
+        float* dst = a.mutable_data();
+        for (py::ssize_t i = 0; i < h * w; ++i)
+            dst[i] = img->data[size_t(i) * size_t(img->channels) + size_t(c)];
+        const std::string name = c < int(img->channelNames.size()) ? img->channelNames[size_t(c)]
+                                                                   : "channel" + std::to_string(c);
+        out[utf8(name)] = a;
+    }
+    return out;
+}
+
 }  // namespace
 
 void bindRender(py::module_& m) {
+    m.def("read_image", &readFrame, py::arg("path"),
+          "An image file's channels as {name: (H, W) float32 array} (OpenImageIO)");
     m.def("write_frame", &writeFrame, py::arg("path"), py::arg("rgb_float"), py::arg("depth"),
           py::arg("normals"), py::arg("surface"), py::arg("aux"),
           "Writes a frame's arrays as `vmdsm render` writes its image (PNG or EXR)");

@@ -219,7 +219,18 @@ def test_save_writes_what_vmdsm_render_writes(sphere8, program, tmp_path):
     f.save(tmp_path / "py.png")
     f.save(tmp_path / "py.exr", aux=True)
     assert (tmp_path / "py.png").read_bytes() == (tmp_path / "cli.png").read_bytes()
-    assert (tmp_path / "py.exr").read_bytes() == (tmp_path / "cli.exr").read_bytes()
+    # EXR headers carry the time of writing (capDate): compare the channels.
+    py, cli = vmdsm.read_image(tmp_path / "py.exr"), vmdsm.read_image(tmp_path / "cli.exr")
+    assert set(py) == {"R", "G", "B", "Z", "N.X", "N.Y", "N.Z", "mask"} and list(cli) == list(py)
+    for name in py:
+        assert np.array_equal(py[name], cli[name]), name
+    np.testing.assert_array_equal(py["Z"], f.depth)
+    np.testing.assert_array_equal(py["mask"] == 1, f.mask)
+    np.testing.assert_array_equal(np.stack([py["R"], py["G"], py["B"]], axis=2), f.rgb_float)
+    png = vmdsm.read_image(tmp_path / "py.png")
+    np.testing.assert_array_equal(np.round(png["R"] * 255).astype(np.uint8), f.rgb[:, :, 0])
+    with pytest.raises(vmdsm.Error, match="missing.png"):
+        vmdsm.read_image(tmp_path / "missing.png")
     assert f.rgb_float.dtype == np.float32 and f.rgb_float.shape == (30, 40, 3)
     np.testing.assert_array_equal(np.clip(np.floor(f.rgb_float * 255 + 0.5), 0, 255), f.rgb)
     with pytest.raises(ValueError, match="aux"):
