@@ -1,5 +1,8 @@
 # The Python module (src/python, python/vmdsm): finds the interpreter and pybind11 and defines
-#   VMDSM_PYTHON              build `import vmdsm` (default ON when both are found)
+#   VMDSM_PYTHON              AUTO (the default: build `import vmdsm` when both are found, decided
+#                             again at every configure, so installing pybind11 later turns it on),
+#                             ON (fail when they are missing) or OFF
+#   VMDSM_PYTHON_ENABLED      the outcome
 #   VMDSM_PYTHON_INSTALL_DIR  where cmake --install puts the package, relative to the prefix
 #   VMDSM_PYTHON_EXECUTABLE   the interpreter the tests run (Python3_EXECUTABLE)
 # Included by src/python/CMakeLists.txt only.
@@ -28,21 +31,31 @@ set(vmdsm_python_sanitized OFF)
 if(CMAKE_CXX_FLAGS MATCHES "-fsanitize")
   set(vmdsm_python_sanitized ON)
 endif()
-if(vmdsm_python_missing STREQUAL "" AND NOT vmdsm_python_sanitized)
-  option(VMDSM_PYTHON "Build the Python module (import vmdsm; src/python, docs/python.md)" ON)
+set(VMDSM_PYTHON AUTO CACHE STRING
+    "Build the Python module (import vmdsm; docs/python.md): AUTO (when found), ON or OFF")
+set_property(CACHE VMDSM_PYTHON PROPERTY STRINGS AUTO ON OFF)
+string(TOUPPER "${VMDSM_PYTHON}" vmdsm_python_choice)
+if(vmdsm_python_choice STREQUAL "AUTO")
+  if(vmdsm_python_missing STREQUAL "" AND NOT vmdsm_python_sanitized)
+    set(VMDSM_PYTHON_ENABLED ON)
+  else()
+    set(VMDSM_PYTHON_ENABLED OFF)
+  endif()
+elseif(VMDSM_PYTHON)
+  set(VMDSM_PYTHON_ENABLED ON)
+  if(NOT vmdsm_python_missing STREQUAL "")
+    message(FATAL_ERROR "VMDSM_PYTHON is ON but ${vmdsm_python_missing} was not found "
+                        "(apt-get install pybind11-dev python3-dev, or bash scripts/setup.sh)")
+  endif()
 else()
-  option(VMDSM_PYTHON "Build the Python module (import vmdsm; src/python, docs/python.md)" OFF)
+  set(VMDSM_PYTHON_ENABLED OFF)
 endif()
-if(VMDSM_PYTHON AND NOT vmdsm_python_missing STREQUAL "")
-  message(FATAL_ERROR "VMDSM_PYTHON is ON but ${vmdsm_python_missing} was not found "
-                      "(apt-get install pybind11-dev python3-dev, or bash scripts/setup.sh)")
-endif()
-if(NOT VMDSM_PYTHON)
+if(NOT VMDSM_PYTHON_ENABLED)
   if(NOT vmdsm_python_missing STREQUAL "")
     message(STATUS "Python module: off, ${vmdsm_python_missing} not found (apt-get install "
                    "pybind11-dev python3-dev python3-numpy python3-pytest, or bash "
                    "scripts/setup.sh; then reconfigure)")
-  elseif(vmdsm_python_sanitized)
+  elseif(vmdsm_python_sanitized AND vmdsm_python_choice STREQUAL "AUTO")
     message(STATUS "Python module: off in a sanitizer build (-DVMDSM_PYTHON=ON to force)")
   else()
     message(STATUS "Python module: off (-DVMDSM_PYTHON=OFF)")

@@ -3,7 +3,7 @@
 # ${PROJECT_BINARY_DIR}/python/vmdsm, which is what PYTHONPATH points at for the tests
 # (tests/python) and what cmake --install copies (component "python").
 include(${PROJECT_SOURCE_DIR}/cmake/Python.cmake)
-if(NOT VMDSM_PYTHON)
+if(NOT VMDSM_PYTHON_ENABLED)
   return()
 endif()
 

@@ -4,6 +4,7 @@
 // `vmdsm render` does (the same defaults: the camera framing the data, a headlight, Otsu's
 // isovalue when the scene gives none), into NumPy arrays:
 //   rgb      (H, W, 3) uint8    the PNG `vmdsm render` writes, byte for byte
+//   rgb_float (H, W, 3) float32 the colour before that 8-bit conversion
 //   depth    (H, W) float32     hit distance along the unit ray, world units; 0 on a miss
 //   normals  (H, W, 3) float32  outward unit normal of the surface hit; 0 on a miss
 //   mask     (H, W) bool        a surface was hit (MIP: the ray met the volume)
@@ -15,6 +16,9 @@
 // a degenerate camera) raises vmdsm.InvalidArgument (a ValueError) with the parser's message,
 // "scene: camera.fovy: must be a number"; the file raises vmdsm.Error. An image larger than half
 // this machine's memory is refused before anything is allocated.
+//
+// write_frame (Frame.save) puts the arrays back into a Framebuffer for render::writeImage, so the
+// PNG or EXR is the program's; read_image reads any image file back as channel arrays.
 //
 // Threads: called with the GIL; it lets go of it while the frame renders on `threads` render
 // threads of its own (started and stopped by the call), so other Python threads run meanwhile.
