@@ -119,6 +119,12 @@ TEST(ImportNifti, BrokenFiles) {
     no.voxOffset = 348;
     writeFile(dir.file("off.nii"), niftiHeader(s, no) + bytes);
     expectFailure(dir.file("off.nii"), InputFormat::kNifti, {"off.nii", "vox_offset"});
+    // A vox_offset beyond any offset (found by fuzzing: converting it overflowed).
+    std::string huge = nii;
+    const float farOffset = 6.5e21f;
+    std::memcpy(huge.data() + 108, &farOffset, 4);
+    writeFile(dir.file("huge.nii"), huge);
+    expectFailure(dir.file("huge.nii"), InputFormat::kNifti, {"huge.nii", "vox_offset", "invalid"});
     writeFile(dir.file("trunc.nii"), nii.substr(0, nii.size() - 10));
     expectFailure(dir.file("trunc.nii"), InputFormat::kNifti, {"trunc.nii", "truncated"});
     writeFile(dir.file("short.nii"), nii.substr(0, 200));

@@ -233,6 +233,19 @@ TEST(ImportVtkXml, BrokenFilesFailClearly) {
     za.compSizeDelta = 3;
     expectFailure(write("long.vti", za), InputFormat::kAuto,
                   {"long.vti", "compressed block 1", "wrong compressed size"});
+    // A block count of 2^31 in a file of a few blocks (found by fuzzing: the sizes were allocated
+    // for the count before they were read, 16 GiB).
+    {
+        VtiOptions zc;
+        zc.compressed = true;
+        zc.vectorFirst = false;
+        std::string f = vtiFile(s, zc);
+        const size_t at = f.find("   _") + 4;
+        f.replace(at, 4, std::string("\0\0\0\x80", 4));
+        writeFile(dir.file("blocks.vti"), f);
+        expectFailure(dir.file("blocks.vti"), InputFormat::kAuto,
+                      {"blocks.vti", "DataArray 'density'"});
+    }
     // Uncompressed, a byte count that is not the extent's.
     VtiOptions ua;
     ua.byteCountDelta = -2;

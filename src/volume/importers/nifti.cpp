@@ -132,7 +132,9 @@ Result<ImportSource> importNifti(const std::string& path) {
         }
     }
     const float voxOffset = r.get<float>(108);
-    if (!std::isfinite(voxOffset) || voxOffset < 0 || std::floor(voxOffset) != voxOffset)
+    // From 2^63 on a float does not convert to an offset (and no file is that large).
+    if (!std::isfinite(voxOffset) || voxOffset < 0 || voxOffset >= 0x1p63f ||
+        std::floor(voxOffset) != voxOffset)
         return fail(path, ": NIfTI vox_offset = ", voxOffset, " is invalid");
     if (single && voxOffset < 352)
         return fail(path, ": NIfTI vox_offset = ", voxOffset, " is below 352 (a .nii file's "

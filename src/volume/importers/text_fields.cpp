@@ -1,8 +1,10 @@
 #include "volume/importers/text_fields.h"
 
 #include <fcntl.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <charconv>
 #include <cmath>
@@ -118,6 +120,11 @@ Result<std::string> readFilePrefix(const std::string& path, uint64_t maxBytes) {
     if (std::filesystem::is_directory(path, ec)) return fail(path, ": is a directory, not a file");
     int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
     if (fd < 0) return fail(path, ": cannot open: ", std::strerror(errno));
+    // No larger a buffer than the file: headers are read with limits of megabytes (NRRD 4 MiB)
+    // but are mostly a few hundred bytes, and zeroing the limit cost more than the read.
+    struct stat st {};
+    if (::fstat(fd, &st) == 0 && S_ISREG(st.st_mode))
+        maxBytes = std::min(maxBytes, uint64_t(st.st_size));
     std::string out(maxBytes, '\0');
     auto got = base::preadUpTo(fd, out.data(), maxBytes, 0, path);
     ::close(fd);

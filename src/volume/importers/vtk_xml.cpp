@@ -339,12 +339,15 @@ Result<BlockLayout> readBlockHeader(ByteSource& in, const std::string& path,
     if (L.lastBlock > L.blockSize)
         return fail(path, ": DataArray '", array, "': last block size ", L.lastBlock,
                     " exceeds the block size ", L.blockSize);
-    L.compSizes.resize(blocks);
+    // The sizes are read one by one, not allocated for the count up front: a header of a few
+    // bytes may claim 2^32 blocks, and only the file's own length bounds what it lists.
     for (uint64_t k = 0; k < blocks; ++k) {
-        VMDSM_TRY(word(L.compSizes[k], "compressed size of block " + std::to_string(k)));
-        if (L.compSizes[k] > kMaxBlock + kMaxBlock / 8)
+        uint64_t size = 0;
+        VMDSM_TRY(word(size, "compressed size of block " + std::to_string(k)));
+        if (size > kMaxBlock + kMaxBlock / 8)
             return fail(path, ": DataArray '", array, "': block ", k, " has compressed size ",
-                        L.compSizes[k], ", larger than any block can be");
+                        size, ", larger than any block can be");
+        L.compSizes.push_back(size);
     }
     L.headerBytes = w * (3 + blocks);
     L.dataBytes = blocks == 0 ? 0 : (blocks - 1) * L.blockSize + (L.lastBlock ? L.lastBlock : L.blockSize);
