@@ -18,6 +18,7 @@
 #include <boost/beast/http.hpp>
 #include <boost/beast/websocket.hpp>
 
+#include "viewer/http_request.h"
 #include "viewer/protocol.h"
 
 namespace vmdsm::viewer {
@@ -30,15 +31,12 @@ using tcp = asio::ip::tcp;
 
 namespace {
 
-constexpr uint32_t kHeaderLimit = 8 * 1024;
-constexpr uint64_t kBodyLimit = 4 * 1024;
 constexpr auto kHttpTimeout = std::chrono::seconds(30);  // writing a response
 // Reading one request (head and body): a connection that has not sent a whole request this
 // long after it opened, or after its last response, is closed. A slowloris gets no longer.
 constexpr auto kRequestTimeout = std::chrono::seconds(5);
 // Connections waiting for a request (idle keep-alive or a partial head) from one source address.
 constexpr int kMaxWaitingPerSource = 16;
-constexpr uint64_t kWsReadLimit = 1024 * 1024;  // larger messages close the connection
 constexpr size_t kMaxQueuedMessages = 64;       // a page that stops reading is disconnected
 constexpr const char* kServerName = "vmdsm-view";
 
@@ -197,19 +195,16 @@ private:
             shutdown();
             return;
         }
-        if (!ws_.got_text()) {
-            sendError("binary messages are not accepted", std::nullopt);
+        const auto data = buffer_.data();
+        auto m = parsePageMessage(
+            ws_.got_text(), std::string_view(static_cast<const char*>(data.data()), data.size()),
+            impl_->limits);
+        if (auto* err = std::get_if<ProtocolError>(&m)) {
+            sendError(err->message, err->seq);
         } else {
-            const auto data = buffer_.data();
-            const std::string_view text(static_cast<const char*>(data.data()), data.size());
-            auto m = parseClientMessage(text, impl_->limits);
-            if (auto* err = std::get_if<ProtocolError>(&m)) {
-                sendError(err->message, err->seq);
-            } else {
-                auto& msg = std::get<ClientMessage>(m);
-                if (auto* v = std::get_if<ViewRequest>(&msg)) loop_->submit(*v);
-                else if (auto* s = std::get_if<SnapshotRequest>(&msg)) loop_->requestSnapshot(s->seq);
-            }
+            auto& msg = std::get<ClientMessage>(m);
+            if (auto* v = std::get_if<ViewRequest>(&msg)) loop_->submit(*v);
+            else if (auto* s = std::get_if<SnapshotRequest>(&msg)) loop_->requestSnapshot(s->seq);
         }
         buffer_.consume(buffer_.size());
         if (!closed_) doRead();
@@ -299,8 +294,7 @@ public:
 private:
     void doRead() {
         parser_.emplace();
-        parser_->header_limit(kHeaderLimit);
-        parser_->body_limit(kBodyLimit);
+        applyRequestLimits(*parser_);
         stream_.expires_after(kRequestTimeout);
         waiting_ = true;
         http::async_read(stream_, buffer_, *parser_,
@@ -316,14 +310,12 @@ private:
             return;
         }
         if (ec) {
-            if (ec.category() != http::make_error_code(http::error::bad_target).category()) {
+            const auto st = readErrorStatus(ec);
+            if (!st) {
                 close();  // the connection broke: nobody to answer
                 return;
             }
-            http::status st = http::status::bad_request;
-            if (ec == http::error::header_limit) st = http::status::request_header_fields_too_large;
-            else if (ec == http::error::body_limit) st = http::status::payload_too_large;
-            respond(plain(st, "bad request: " + ec.message() + "\n", 11, false));
+            respond(plain(*st, "bad request: " + ec.message() + "\n", 11, false));
             return;
         }
         handle(parser_->release());
@@ -341,58 +333,56 @@ private:
     }
 
     void handle(http::request<http::string_body> req) {
-        const std::string_view target(req.target().data(), req.target().size());
-        const auto presented = queryParameter(target, "token");
         const bool keep = req.keep_alive();
-        if (!presented || !impl_->token.matches(*presented)) {
-            respond(plain(http::status::forbidden,
-                          "forbidden: this vmdsm viewer needs the access token printed when it "
-                          "started (?token=...)\n",
-                          req.version(), false));
-            return;
-        }
-        const std::string_view path = targetPath(target);
-        if (websocket::is_upgrade(req)) {
-            if (path != "/ws") {
-                respond(plain(http::status::not_found, "not found\n", req.version(), false));
+        const unsigned version = req.version();
+        const bool slotFree = impl_->viewers.load() < impl_->options.maxViewers;
+        switch (routeRequest(req, impl_->token, slotFree)) {
+            case Route::kForbidden:
+                respond(plain(http::status::forbidden,
+                              "forbidden: this vmdsm viewer needs the access token printed when "
+                              "it started (?token=...)\n",
+                              version, false));
                 return;
-            }
-            const auto origin = req[http::field::origin];
-            if (!origin.empty()) {
-                const std::string expected = "http://" + std::string(req[http::field::host]);
-                if (std::string_view(origin.data(), origin.size()) != expected) {
-                    respond(plain(http::status::forbidden, "forbidden: cross-origin WebSocket\n",
-                                  req.version(), false));
-                    return;
-                }
-            }
-            if (impl_->viewers.load() >= impl_->options.maxViewers) {
+            case Route::kUpgradeNotFound:
+                respond(plain(http::status::not_found, "not found\n", version, false));
+                return;
+            case Route::kCrossOrigin:
+                respond(plain(http::status::forbidden, "forbidden: cross-origin WebSocket\n",
+                              version, false));
+                return;
+            case Route::kTooManyViewers:
                 respond(plain(http::status::service_unavailable,
-                              "too many viewers connected; close one and reload\n", req.version(), false));
+                              "too many viewers connected; close one and reload\n", version,
+                              false));
+                return;
+            case Route::kUpgrade:
+                stream_.expires_never();
+                std::make_shared<WsSession>(stream_.release_socket(), impl_, std::move(slot_))
+                    ->run(std::move(req));
+                return;
+            case Route::kMethodNotAllowed: {
+                auto res =
+                    plain(http::status::method_not_allowed, "method not allowed\n", version, keep);
+                res->set(http::field::allow, "GET, HEAD");
+                respond(res);
                 return;
             }
-            stream_.expires_never();
-            std::make_shared<WsSession>(stream_.release_socket(), impl_, std::move(slot_))->run(std::move(req));
-            return;
+            case Route::kPage: {
+                auto res =
+                    std::make_shared<http::response<http::string_body>>(http::status::ok, version);
+                addCommonHeaders(*res, *impl_);
+                res->set(http::field::content_type, "text/html; charset=utf-8");
+                res->keep_alive(keep);
+                res->body() = impl_->page;
+                res->prepare_payload();
+                if (req.method() == http::verb::head) res->body().clear();
+                respond(res);
+                return;
+            }
+            case Route::kNotFound:
+                break;
         }
-        if (req.method() != http::verb::get && req.method() != http::verb::head) {
-            auto res = plain(http::status::method_not_allowed, "method not allowed\n", req.version(), keep);
-            res->set(http::field::allow, "GET, HEAD");
-            respond(res);
-            return;
-        }
-        if (path == "/" || path == "/index.html") {
-            auto res = std::make_shared<http::response<http::string_body>>(http::status::ok, req.version());
-            addCommonHeaders(*res, *impl_);
-            res->set(http::field::content_type, "text/html; charset=utf-8");
-            res->keep_alive(keep);
-            res->body() = impl_->page;
-            res->prepare_payload();
-            if (req.method() == http::verb::head) res->body().clear();
-            respond(res);
-            return;
-        }
-        respond(plain(http::status::not_found, "not found\n", req.version(), keep));
+        respond(plain(http::status::not_found, "not found\n", version, keep));
     }
 
     void respond(std::shared_ptr<http::response<http::string_body>> res) {

@@ -41,6 +41,12 @@ int jsonNestingDepth(std::string_view text) {
     return maxDepth;
 }
 
+std::variant<ClientMessage, ProtocolError> parsePageMessage(bool text, std::string_view data,
+                                                            const ViewLimits& limits) {
+    if (!text) return ProtocolError{"binary messages are not accepted", std::nullopt};
+    return parseClientMessage(data, limits);
+}
+
 std::variant<ClientMessage, ProtocolError> parseClientMessage(std::string_view text,
                                                               const ViewLimits& limits) {
     if (text.size() > kMaxMessageBytes)

@@ -61,6 +61,11 @@ struct ProtocolError {
 std::variant<ClientMessage, ProtocolError> parseClientMessage(std::string_view text,
                                                               const ViewLimits& limits);
 
+// One WebSocket message from the page, text or binary, as the server takes it: text is decoded by
+// parseClientMessage; binary messages are refused.
+std::variant<ClientMessage, ProtocolError> parsePageMessage(bool text, std::string_view data,
+                                                            const ViewLimits& limits);
+
 // Largest nesting depth of arrays/objects in `text` (strings are skipped), computed without
 // building anything, so that deeply nested input is refused before it is parsed.
 int jsonNestingDepth(std::string_view text);
