@@ -28,6 +28,19 @@ if(VMDSM_LIBRARIES_ONLY)
   set(VMDSM_BUILD_BENCH OFF)
 endif()
 
+# libFuzzer harnesses (tests/fuzz, docs/reliability.md "Fuzzing"): every target is compiled with
+# coverage instrumentation and each harness is linked with libFuzzer. Meant for the asan preset,
+# so the harnesses and the unit tests share one tree.
+option(VMDSM_FUZZ "Build the libFuzzer harnesses of tests/fuzz (needs clang)" OFF)
+if(VMDSM_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "VMDSM_FUZZ=ON needs clang (libFuzzer), but the C++ compiler is "
+            "${CMAKE_CXX_COMPILER_ID}: configure a fresh build directory with "
+            "-DCMAKE_C_COMPILER=clang -DCMAKE_CXX_COMPILER=clang++")
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link)
+endif()
+
 include(cmake/Dependencies.cmake)
 include(cmake/Warnings.cmake)
 
@@ -53,6 +66,10 @@ if(VMDSM_BUILD_TESTS)
       add_subdirectory(tests/${dir})
     endif()
   endforeach()
+endif()
+
+if(VMDSM_FUZZ OR VMDSM_BUILD_TESTS)
+  add_subdirectory(tests/fuzz)  # libFuzzer harnesses, or replays of their corpora (see there)
 endif()
 
 if(VMDSM_BUILD_BENCH AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/bench/CMakeLists.txt)

@@ -9,15 +9,3 @@ if(TARGET vmdsm)
   target_compile_definitions(net_tests PRIVATE VMDSM_BINARY="$<TARGET_FILE:vmdsm>")
 endif()
 
-# Optional libFuzzer target for the frame decoder (clang only; see docs/net.md). With other
-# compilers the same entry point is built as a replay driver over files given on the command
-# line, so it cannot rot.
-if(CMAKE_CXX_COMPILER_ID MATCHES "Clang")
-  add_executable(net_decoder_fuzz ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/decoder_fuzz.cpp)
-  target_compile_options(net_decoder_fuzz PRIVATE -fsanitize=fuzzer,address,undefined)
-  target_link_options(net_decoder_fuzz PRIVATE -fsanitize=fuzzer,address,undefined)
-else()
-  add_executable(net_decoder_fuzz ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/decoder_fuzz.cpp
-                                  ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/replay_main.cpp)
-endif()
-target_link_libraries(net_decoder_fuzz PRIVATE vmdsm_net vmdsm_warnings)
