@@ -264,6 +264,8 @@ Status registerTypes(net::Communicator& comm, const Handlers& h, const RunMessag
         {msg::kTimestepMc, "cluster.timestep-mc", tsLevel, &h.timestepMc},
         {msg::kTimestepGrid, "cluster.timestep-grid", tsLevel, &h.timestepGrid},
         {msg::kTimestepDone, "cluster.timestep-done", 4096, &h.timestepDone},
+        {msg::kWorkerLost, "cluster.worker-lost", 4, &h.workerLost},
+        {msg::kAlive, "cluster.alive", 0, &h.alive},
     };
     for (const T& t : types) {
         // A rank that only sends a type still registers it (with a handler that drops it), so a

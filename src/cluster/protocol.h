@@ -21,6 +21,12 @@
 //                                  the voxels this worker owns (n MinMax pairs)
 //   kFullMc     rank 0 -> workers  the merged finest level (n MinMax pairs)
 //   kShutdown   rank 0 -> workers  the session is over: stop and exit 0.
+//   kAlive      worker -> rank 0   empty, about every 250 ms from the worker's main thread: it is
+//                                  not stopped (a worker waiting for a hung owner's bricks makes
+//                                  no progress either, but still says this; supervisor.h).
+//   kWorkerLost rank 0 -> workers  u32 rank: the supervisor found that worker hung and gave up
+//                                  on it; drop the connection to it, so the DSM sees its owner
+//                                  gone and fills its bricks by fallback (supervisor.h).
 //
 // The timestep-change phase between two frames (procedural volumes, cluster/timestep_change.h):
 //   kTimestep      rank 0 -> workers  phase id, the new timestep: regenerate, drop cached data
@@ -63,6 +69,8 @@ inline constexpr net::MessageType kTimestep = kTypeBase + 7;
 inline constexpr net::MessageType kTimestepMc = kTypeBase + 8;
 inline constexpr net::MessageType kTimestepGrid = kTypeBase + 9;
 inline constexpr net::MessageType kTimestepDone = kTypeBase + 10;
+inline constexpr net::MessageType kWorkerLost = kTypeBase + 11;
+inline constexpr net::MessageType kAlive = kTypeBase + 12;
 }  // namespace msg
 
 // How result pixels travel: RGB floats (what an image needs), or the whole render::Pixel
@@ -219,6 +227,7 @@ static_assert(kMaxResultReasonBytes <= net::limits::kMaxTaskPixels * sizeof(rend
 struct Handlers {
     net::Handler frame, assign, result, ready, partialMc, fullMc, shutdown;
     net::Handler timestep, timestepMc, timestepGrid, timestepDone;
+    net::Handler workerLost, alive;
 };
 
 // The sizes of this run's messages that depend on its volume: the finest macrocell level

@@ -37,6 +37,13 @@ SupervisorCore::SupervisorCore(const SupervisorSetup& setup, std::vector<int> wo
     std::sort(live_.begin(), live_.end());
     const int maxRank = live_.empty() ? 0 : live_.back();
     last_.resize(size_t(maxRank) + 1);
+    lastAlive_.assign(size_t(maxRank) + 1, std::chrono::steady_clock::now());
+}
+
+void SupervisorCore::postAlive(int worker) {
+    std::lock_guard lk(mu_);
+    if (worker >= 0 && size_t(worker) < lastAlive_.size())
+        lastAlive_[size_t(worker)] = std::chrono::steady_clock::now();
 }
 
 void SupervisorCore::postResult(int worker, std::span<const std::byte> body) {
@@ -131,11 +138,81 @@ Result<SupervisorCore::FrameEnd> SupervisorCore::renderFrameCancellable(
     TileScheduler sched(setup_.schedule, uint32_t(numTiles), setup_.tilesPerTask, setup_.backlog,
                         live_);
     sched.setAffinity(affinity_);
-    sendAssignments(params.frame, sched.startFrame());
+    using Clock = std::chrono::steady_clock;
+    // Per worker: when it last made progress (class comment).
+    std::map<int, Clock::time_point> progress;
+    for (int w : live_) progress[w] = Clock::now();
+    auto assign = [&](const std::vector<Assignment>& a) {
+        std::map<int, unsigned> given;
+        for (const Assignment& x : a) ++given[x.worker];
+        for (auto [w, n] : given)
+            if (sched.outstanding(w) == n) progress[w] = Clock::now();  // it held none before
+        sendAssignments(params.frame, a);
+    };
+    assign(sched.startFrame());
     const uint64_t reissuedBefore = reissuedTotal_;
     std::map<int, WorkerCounters> latest;
-    auto lastProgress = std::chrono::steady_clock::now();
     const size_t bpp = bytesPerPixel(setup_.pixels);
+    // Finds a hung worker (header; at most once a slice, so a stream of events that are no
+    // progress cannot keep the check from running). Once one is dropped, the others' fetches
+    // from it fail at once and they fill its bricks by fallback, so they get a fresh timeout.
+    // If every worker really hangs, they are given up on one timeout apart and the frame fails
+    // with the last one (bounded).
+    auto nextCheck = Clock::now() + slice;
+    auto checkHung = [&]() -> Status {
+        const auto now = Clock::now();
+        if (now < nextCheck) return {};
+        nextCheck = now + slice;
+        bool stalled = false;
+        for (int w : live_)
+            stalled |= sched.outstanding(w) > 0 && now - progress[w] > setup_.stallTimeout;
+        if (!stalled) return {};
+        std::vector<Clock::time_point> alive;
+        {
+            std::lock_guard lk(mu_);
+            alive = lastAlive_;
+        }
+        const auto silentAfter = setup_.stallTimeout / 2;
+        int silent = -1;  // the silent worker quiet longest
+        for (int w : live_)
+            if (now - alive[size_t(w)] > silentAfter &&
+                (silent < 0 || alive[size_t(w)] < alive[size_t(silent)] ||
+                 (alive[size_t(w)] == alive[size_t(silent)] && progress[w] < progress[silent])))
+                silent = w;
+        int stuckLongest = -1;  // holders without progress for twice the timeout
+        size_t stuck = 0;
+        for (int w : live_)
+            if (sched.outstanding(w) > 0 && now - progress[w] > 2 * setup_.stallTimeout) {
+                ++stuck;
+                if (stuckLongest < 0 || progress[w] < progress[stuckLongest]) stuckLongest = w;
+            }
+        const int hung = silent >= 0 ? silent : stuckLongest;
+        if (hung < 0) return {};
+        // The last live worker, or every live worker alive but stuck on this frame (not one hung
+        // worker but the frame itself, a message they all refused, say): fail the frame rather
+        // than give them up one by one.
+        if (live_.size() == 1 || (silent < 0 && stuck == live_.size())) {
+            std::string holders;
+            for (uint32_t t = 0; t < sched.numTasks(); ++t)
+                if (int h = sched.holder(t); h >= 0 &&
+                    holders.find("rank " + std::to_string(h) + " ") == std::string::npos)
+                    holders += "rank " + std::to_string(h) + " ";
+            return fail("supervisor: frame ", params.sessionFrame, " made no progress for ",
+                        setup_.stallTimeout.count(), " ms; tasks outstanding on: ", holders);
+        }
+        const auto heard =
+            std::chrono::duration_cast<std::chrono::milliseconds>(now - alive[size_t(hung)]);
+        const std::string why = "made no progress for " +
+                                std::to_string(setup_.stallTimeout.count()) + " ms (last heard " +
+                                std::to_string(heard.count()) + " ms ago, holding " +
+                                std::to_string(sched.outstanding(hung)) + " task(s) of frame " +
+                                std::to_string(params.sessionFrame) + "; hung, treated as lost)";
+        markLost(hung, why, &sched);
+        if (onHung_) onHung_(hung, why);
+        for (int w : live_) progress[w] = now;
+        assign(sched.next());
+        return {};
+    };
 
     while (!sched.frameDone()) {
         if (cancelled()) return FrameEnd::kCancelled;
@@ -148,24 +225,16 @@ Result<SupervisorCore::FrameEnd> SupervisorCore::renderFrameCancellable(
             if (!cv_.wait_for(lk, slice, [&] { return !events_.empty(); })) {
                 lk.unlock();
                 if (cancelled()) return FrameEnd::kCancelled;
-                if (std::chrono::steady_clock::now() - lastProgress > setup_.stallTimeout) {
-                    std::string holders;
-                    for (uint32_t t = 0; t < sched.numTasks(); ++t)
-                        if (int h = sched.holder(t); h >= 0 &&
-                            holders.find("rank " + std::to_string(h) + " ") == std::string::npos)
-                            holders += "rank " + std::to_string(h) + " ";
-                    return fail("supervisor: frame ", params.sessionFrame, " made no progress for ",
-                                setup_.stallTimeout.count(), " ms; tasks outstanding on: ",
-                                holders.empty() ? std::string("none") : holders);
-                }
+                if (Status s = checkHung(); !s) return s.error();
                 continue;
             }
             e = std::move(events_.front());
             events_.pop_front();
         }
+        if (Status s = checkHung(); !s) return s.error();
         if (e.lost) {
             markLost(e.worker, e.reason, &sched);
-            sendAssignments(params.frame, sched.next());
+            assign(sched.next());
             continue;
         }
         auto r = decodeResult(e.body);
@@ -187,7 +256,7 @@ Result<SupervisorCore::FrameEnd> SupervisorCore::renderFrameCancellable(
             if (!fresh) it->second = newest(it->second, r->header.counters);
         }
         if (!sched.complete(e.worker, r->header.task)) continue;  // duplicate (re-issued) task
-        lastProgress = std::chrono::steady_clock::now();
+        progress[e.worker] = Clock::now();
         // Copy the tiles into the frame.
         const PixelFormat fmt = PixelFormat(r->header.pixelFormat);
         const size_t rbpp = bytesPerPixel(fmt);
@@ -204,7 +273,7 @@ Result<SupervisorCore::FrameEnd> SupervisorCore::renderFrameCancellable(
             off += n * rbpp;
         }
         (void)bpp;
-        sendAssignments(params.frame, sched.next());
+        assign(sched.next());
     }
     const auto t1 = std::chrono::steady_clock::now();
     affinity_ = sched.doneBy();  // kAffinity's next home lists (a cancelled frame keeps the last)

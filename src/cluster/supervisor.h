@@ -6,8 +6,20 @@
 // scheduler has one owner.
 //
 // Reliability: a lost worker's outstanding tasks are re-issued to the live ones (the frame still
-// completes whole); a frame that makes no progress for `stallTimeout` fails with the workers that
-// still hold tasks named; with no live worker left the frame fails at once.
+// completes whole); with no live worker left the frame fails at once. A worker that holds tasks
+// and makes no progress for `stallTimeout` (no task of its completes: stopped, hung, its machine
+// gone quiet) is hung: it is treated as lost (its tasks re-issued, never asked again) and the
+// onHung callback tells the run, which drops its connection and tells the other workers, so
+// their DSMs see an owner gone and fill its bricks by fallback (docs/reliability.md). Progress
+// is measured per worker, from the frame's start, its last completed task, or the moment it was
+// given tasks while it held none (before, it was measured for the whole frame, so a hung worker
+// was found only once every other worker had run out of work). Workers waiting for a hung
+// owner's bricks make no progress either, so once some worker holding tasks has made none for
+// `stallTimeout`, the one given up on is a *silent* worker (no heartbeat, msg::kAlive, for half
+// the stall timeout: stopped, or its machine gone quiet), the one quiet longest, whether or not
+// it holds tasks; a worker that still sends heartbeats is given up on only after twice the
+// stall timeout without progress. One worker per check; the others then get a fresh timeout.
+// When the last live worker would be given up on, the frame fails naming who holds tasks.
 //
 // Cancellation (the viewer): renderFrameCancellable() stops handing out tasks once its cancel
 // flag is set and returns kCancelled; late results of that frame are dropped by frame number.
@@ -78,6 +90,13 @@ public:
 
     void postResult(int worker, std::span<const std::byte> body);
     void postLost(int worker, const std::string& reason);
+    // The worker's heartbeat (msg::kAlive): it is not stopped, whether or not it makes progress.
+    void postAlive(int worker);
+    // Called on the owner's thread, inside renderFrame*, when a worker is found hung (after it
+    // was marked lost and its tasks re-issued). Set before the first frame.
+    void onHung(std::function<void(int worker, const std::string& reason)> f) {
+        onHung_ = std::move(f);
+    }
 
     const std::vector<int>& liveWorkers() const { return live_; }
     // Why the last kDropped frame was dropped ("rank 2: worker 2: task 7 read voxels that …").
@@ -99,6 +118,7 @@ private:
     std::vector<int> live_;
     Send send_;
     std::function<void(const std::string&)> log_;
+    std::function<void(int, const std::string&)> onHung_;
     std::vector<WorkerCounters> last_;  // per rank: the last counters seen
     std::vector<std::string> lostReasons_;
     uint64_t reissuedTotal_ = 0;
@@ -108,6 +128,7 @@ private:
     std::mutex mu_;  // guards events_
     std::condition_variable cv_;
     std::deque<Event> events_;
+    std::vector<std::chrono::steady_clock::time_point> lastAlive_;  // per rank; guarded by mu_
 };
 
 }  // namespace vmdsm::cluster

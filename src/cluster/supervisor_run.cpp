@@ -22,6 +22,9 @@ Handlers SupervisorRun::handlers() {
     h.result = [this](const net::Message& m) {
         if (SupervisorCore* c = core_.load()) c->postResult(m.peer, m.body);
     };
+    h.alive = [this](const net::Message& m) {
+        if (SupervisorCore* c = core_.load()) c->postAlive(m.peer);
+    };
     h.ready = [this](const net::Message& m) {
         std::lock_guard lk(mu_);
         if (!m.body.empty())
@@ -107,6 +110,14 @@ Result<RunSummary> SupervisorRun::run(const FrameCallback& onFrame) {
             return comm_.send(w, type, body);
         },
         [&](const std::string& line) { say(false, "vmdsm: %s\n", line); });
+    sup.onHung([&](int hung, const std::string& why) {
+        // Tell the others first (their DSMs stop asking it and fill its bricks by fallback),
+        // then give up our own connection, as if it had broken.
+        const uint32_t r = uint32_t(hung);
+        const std::span<const std::byte> body(reinterpret_cast<const std::byte*>(&r), 4);
+        for (int w : sup.liveWorkers()) (void)comm_.send(w, msg::kWorkerLost, body);
+        comm_.dropPeer(hung, why);
+    });
     core_.store(&sup);
     {  // workers lost between ready and now
         std::lock_guard lk(mu_);

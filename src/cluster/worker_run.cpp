@@ -4,6 +4,7 @@
 
 #include <chrono>
 #include <cstdio>
+#include <cstring>
 #include <memory>
 #include <span>
 #include <utility>
@@ -47,6 +48,15 @@ Handlers WorkerRun::handlers() {
         std::lock_guard lk(mu_);
         shutdown_ = true;
         cv_.notify_all();
+    };
+    h.workerLost = [this](const net::Message& m) {
+        if (m.peer != 0 || m.body.size() != 4) return;
+        uint32_t r = 0;
+        std::memcpy(&r, m.body.data(), 4);
+        if (int(r) == rank_ || r == 0 || int(r) >= size_) return;
+        std::fprintf(stderr, "vmdsm worker %d: the supervisor gave up on rank %u (hung); "
+                     "dropping the connection to it\n", rank_, r);
+        comm_.dropPeer(int(r), "the supervisor found it hung");
     };
     h.timestep = [this](const net::Message& m) { tsFollow_.onRequest(m); };
     h.timestepGrid = [this](const net::Message& m) { tsFollow_.onGrid(m); };
@@ -155,8 +165,17 @@ Result<RunSummary> WorkerRun::run() {
     std::string endReason, tsError;
     {
         std::unique_lock lk(mu_);
+        auto nextAlive = std::chrono::steady_clock::now();
         while (!shutdown_ && !supervisorLost_) {
             cv_.wait_for(lk, std::chrono::milliseconds(5));
+            if (auto now = std::chrono::steady_clock::now(); now >= nextAlive) {
+                // Not under mu_ (the loop thread's handlers take it), and never waiting for
+                // queue space: a heartbeat that does not fit is simply skipped.
+                nextAlive = now + std::chrono::milliseconds(250);
+                lk.unlock();
+                (void)comm_.send(0, msg::kAlive, net::Buffers(), std::chrono::milliseconds(0));
+                lk.lock();
+            }
             if (tsFollow_.pending()) {
                 lk.unlock();
                 Status ts = tsFollow_.run(tsSteps, o_.startTimeout);

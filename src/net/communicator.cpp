@@ -42,6 +42,15 @@ bool Communicator::peerAlive(int peer) const {
     return impl_->joined && peer >= 0 && peer < size_ && impl_->alive[size_t(peer)].load();
 }
 
+void Communicator::dropPeer(int peer, std::string_view reason) {
+    if (!impl_->joined || peer < 0 || peer >= size_ || peer == rank_) return;
+    {
+        base::MutexLock lk(impl_->dropMu);
+        impl_->drops.emplace_back(peer, std::string(reason));
+    }
+    impl_->loop.wake();
+}
+
 Status Communicator::send(int peer, MessageType type, Buffers body) {
     return send(peer, type, body, options_.sendTimeout);
 }

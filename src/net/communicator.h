@@ -214,6 +214,13 @@ public:
     int rank() const { return rank_; }
     int size() const { return size_; }
     bool peerAlive(int peer) const;
+    // Gives up on a peer that is still connected but no longer useful (a worker the supervisor
+    // found hung, docs/reliability.md): its mesh connection and direct channels are closed and
+    // it is handled exactly as a peer whose connection broke (FAILURE above: onPeerLost with
+    // `reason`, pending requests fail, later sends fail). Returns at once; the loop thread does
+    // the closing, so peerAlive() may say true for a moment after. Idempotent; a peer already
+    // lost is left alone.
+    void dropPeer(int peer, std::string_view reason);
 
     // One-way message. timeout: how long to wait for queue space (default options.sendTimeout;
     // zero on the loop thread).

@@ -394,6 +394,17 @@ void Communicator::Impl::onCompletion(uint32_t conn, LoopOp op, int res) {
 
 bool Communicator::Impl::afterBatch() {
     expireDeadlines(Clock::now());
+    std::vector<std::pair<int, std::string>> dropNow;
+    {
+        base::MutexLock lk(dropMu);
+        dropNow.swap(drops);
+    }
+    for (auto& [peer, why] : dropNow) {
+        if (stopping || meshOf[size_t(peer)] == kNoConnection) continue;
+        Connection& c = *conns[meshOf[size_t(peer)]];
+        if (c.closed()) continue;
+        closeConnection(c, why.c_str());  // copied by everything it reaches
+    }
 
     if (stopRequested.load(std::memory_order_acquire) && !stopping) beginStop();
     if (stopping) {

@@ -56,6 +56,9 @@ struct Communicator::Impl final : EventLoop::Client {
     std::unique_ptr<std::atomic<bool>[]> alive;
     mutable base::Mutex peersMu;
     std::vector<std::string> lostReason GUARDED_BY(peersMu);
+    // dropPeer() requests, taken by the loop thread after each batch.
+    base::Mutex dropMu;
+    std::vector<std::pair<int, std::string>> drops GUARDED_BY(dropMu);
 
     // Loop and stop.
     EventLoop loop;

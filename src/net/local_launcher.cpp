@@ -10,6 +10,7 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <cstdio>
 #include <cstring>
 #include <string>
 #include <vector>
@@ -57,9 +58,24 @@ struct Stream {
 struct Child {
     pid_t pid = -1;
     bool running = false;
+    bool killedStopped = false;  // killed because it stayed stopped after rank 0 ended
     int status = 0;
     Stream out, err;
 };
+
+// True when the process is stopped (state T in /proc/PID/stat: SIGSTOP, SIGTSTP, …).
+bool isStopped(pid_t pid) {
+    char path[64];
+    std::snprintf(path, sizeof path, "/proc/%d/stat", int(pid));
+    Fd fd(::open(path, O_RDONLY | O_CLOEXEC));
+    if (!fd) return false;
+    char buf[512];
+    ssize_t n = ::read(fd.get(), buf, sizeof buf - 1);
+    if (n <= 0) return false;
+    buf[n] = 0;
+    const char* paren = std::strrchr(buf, ')');  // the command name may hold spaces
+    return paren && paren[1] == ' ' && paren[2] == 'T';
+}
 
 // Writes complete lines of `data` with the rank prefix; keeps a partial last line (flushed when
 // it grows past 64 KiB or at EOF).
@@ -222,6 +238,7 @@ Result<int> runLocalCluster(const LaunchOptions& o) {
     const auto start = Clock::now();
     std::optional<Clock::time_point> killAt;  // SIGKILL stragglers after this
     std::optional<Clock::time_point> allExitedAt;
+    std::optional<Clock::time_point> rank0ExitedAt;  // while others still run
     int firstFailure = -1, firstFailureCode = 0, interruptedBy = 0;
     bool timedOut = false;
     auto signalAll = [&](int sig) {
@@ -302,6 +319,18 @@ Result<int> runLocalCluster(const LaunchOptions& o) {
                     beginStop(SIGTERM);
                 }
             }
+        }
+        if (!children[0].running && !killAt) {
+            if (!rank0ExitedAt) rank0ExitedAt = now;
+            if (now - *rank0ExitedAt > o.killGrace)
+                for (int r = 1; r < o.nodes; ++r) {
+                    Child& c = children[size_t(r)];
+                    if (c.running && !c.killedStopped && isStopped(c.pid)) {
+                        c.killedStopped = true;
+                        say(cat("rank ", r, " is stopped and rank 0 has ended; killing it"));
+                        ::kill(c.pid, SIGKILL);
+                    }
+                }
         }
         if (o.timeout.count() > 0 && !timedOut && now - start > o.timeout) {
             timedOut = true;

@@ -12,6 +12,10 @@
 // are forwarded to every child; children also get SIGTERM if the launcher dies
 // (PR_SET_PDEATHSIG). When a child fails (non-zero exit or a signal) the others get SIGTERM,
 // then SIGKILL after `killGrace`. `timeout` (if non-zero) bounds the whole run the same way.
+// Once rank 0 (the supervisor) has exited, a rank that is still *stopped* (SIGSTOP, state T)
+// `killGrace` later is killed (SIGKILL): the supervisor gave up on it as hung, and nothing else
+// would ever end it, so the launcher would wait for ever. It counts as failed (keepGoing: the
+// status is still rank 0's). Ranks that run on are left alone, as before.
 //
 // Returns the status to exit with: 0 if every child exited 0; otherwise the first failing
 // child's exit code (128+signal if it died of a signal), or 128+signal if we were interrupted,

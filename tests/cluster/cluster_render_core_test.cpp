@@ -364,7 +364,8 @@ struct InProcessCluster {
     std::mutex mu;
 
     InProcessCluster(int nWorkers, unsigned threads, Schedule schedule, uint32_t tilesPerTask,
-                     PixelFormat fmt = PixelFormat::kFull) {
+                     PixelFormat fmt = PixelFormat::kFull,
+                     std::chrono::milliseconds stall = std::chrono::milliseconds(10000)) {
         pv = makeVolume({48, 40, 36});
         data = allBricks(*pv);
         grid = volume::MacrocellGrid::build(pv->layout(), data.data(), volume::MacrocellParams{}, 1);
@@ -402,7 +403,7 @@ struct InProcessCluster {
         ss.schedule = schedule;
         ss.tilesPerTask = tilesPerTask;
         ss.pixels = fmt;
-        ss.stallTimeout = std::chrono::milliseconds(10000);
+        ss.stallTimeout = stall;
         sup = std::make_unique<SupervisorCore>(
             ss, ranks,
             [this](int w, net::MessageType type, std::span<const std::byte> body) -> Status {
@@ -505,6 +506,52 @@ TEST(InProcessCluster, LostWorkerTasksAreReissuedAndTheFrameIsWhole) {
         auto again = c.render(c.params(2, iso));
         ASSERT_TRUE(again) << again.message();
     }
+}
+
+// A worker that stays connected but answers nothing (hung: no postLost ever comes) is given up on
+// after the stall timeout: its tasks are re-issued, the run is told (onHung, to drop its
+// connection), and the frame is whole. Before, the frame failed after the stall timeout.
+TEST(InProcessCluster, AHungWorkerIsTreatedAsLostAfterTheStallTimeout) {
+    const double iso = makeVolume({48, 40, 36})->defaultIsovalue();
+    for (Schedule sch : {Schedule::kDynamic, Schedule::kStatic, Schedule::kAffinity}) {
+        InProcessCluster c(3, 1, sch, 2, PixelFormat::kFull, std::chrono::milliseconds(400));
+        const auto ref = c.reference(c.params(1, iso));
+        std::vector<int> hung;
+        c.sup->onHung([&](int w, const std::string& why) {
+            hung.push_back(w);
+            EXPECT_NE(why.find("made no progress for 400 ms"), std::string::npos) << why;
+        });
+        {
+            std::lock_guard lk(c.mu);
+            c.deaf.insert(2);
+        }
+        FrameRecord rec;
+        const auto t0 = std::chrono::steady_clock::now();
+        auto fb = c.render(c.params(1, iso), &rec);
+        ASSERT_TRUE(fb) << scheduleName(sch) << ": " << fb.message();
+        EXPECT_LT(std::chrono::steady_clock::now() - t0, std::chrono::seconds(5));
+        EXPECT_TRUE(fb->identical(ref)) << scheduleName(sch);
+        EXPECT_EQ(hung, std::vector<int>{2}) << scheduleName(sch);
+        EXPECT_GT(rec.reissued, 0u);
+        EXPECT_EQ(c.sup->liveWorkers(), (std::vector<int>{1, 3}));
+        auto again = c.render(c.params(2, iso));
+        ASSERT_TRUE(again) << again.message();
+    }
+}
+
+// Every worker hung: the frame fails (naming who holds tasks) in bounded time, no hang.
+TEST(InProcessCluster, EveryWorkerHungFailsTheFrameInBoundedTime) {
+    InProcessCluster c(2, 1, Schedule::kDynamic, 4, PixelFormat::kFull,
+                       std::chrono::milliseconds(300));
+    {
+        std::lock_guard lk(c.mu);
+        c.deaf = {1, 2};
+    }
+    const auto t0 = std::chrono::steady_clock::now();
+    auto fb = c.render(c.params(1, 100));
+    ASSERT_FALSE(fb);
+    EXPECT_NE(fb.message().find("made no progress for 300 ms"), std::string::npos) << fb.message();
+    EXPECT_LT(std::chrono::steady_clock::now() - t0, std::chrono::seconds(5));
 }
 
 TEST(InProcessCluster, EveryWorkerLostFailsTheFrameInsteadOfHanging) {

@@ -150,6 +150,47 @@ TEST_F(ClusterSession, AWorkerKilledMidSessionIsReplacedAndEveryFrameIsWhole) {
         EXPECT_TRUE(f[i].data == ref[i].data) << "frame " << i << " differs after the kill";
 }
 
+// Issue 18 item 8: a worker that hangs (SIGSTOP: alive, connected, no progress) mid-session is
+// treated as lost after --stall-timeout: its tasks go to the others, their DSMs drop it and fill
+// its bricks by regenerating them, and the session goes on; every frame is written and
+// bit-identical to a clean run. Before, the stalled frame failed the whole session.
+TEST_F(ClusterSession, AHungWorkerIsTreatedAsLostAndEveryFrameIsWhole) {
+    auto refRun = run(session(1, "ref", {"--dsm", "replicated"}), std::chrono::seconds(60),
+                      (dir_ / "ref.log").string());
+    ASSERT_EQ(refRun.status, 0) << refRun.output;
+    keepGoing_ = true;
+    launcher_ = VMDSM_DYING_WORKER_NODE_PATH;
+    for (const char* dsm : {"page", "object"}) {
+        SCOPED_TRACE(dsm);
+        const std::string name = std::string("hung-") + dsm;
+        const auto t0 = std::chrono::steady_clock::now();
+        auto r = run(session(4, name,
+                             {"--dsm", dsm, "--cache-bytes", "32k", "--tiles-per-task", "2",
+                              "--test-die-rank", "2", "--test-die-after-tiles", "20",
+                              "--test-hang", "--stall-timeout", "2", "--fetch-timeout-ms",
+                              "30000"}),
+                     std::chrono::seconds(120), (dir_ / (name + ".log")).string());
+        const auto took = std::chrono::steady_clock::now() - t0;
+        ASSERT_EQ(r.status, 0) << r.output;
+        EXPECT_NE(r.output.find("hanging on purpose"), std::string::npos) << r.output;
+        EXPECT_NE(r.output.find("lost worker rank 2"), std::string::npos) << r.output;
+        EXPECT_NE(r.output.find("hung, treated as lost"), std::string::npos) << r.output;
+        // Only rank 2 was given up on, not a worker waiting for its bricks.
+        EXPECT_EQ(r.output.find("lost worker rank 1"), std::string::npos) << r.output;
+        EXPECT_EQ(r.output.find("lost worker rank 3"), std::string::npos) << r.output;
+        EXPECT_NE(r.output.find("dropping the connection to it"), std::string::npos) << r.output;
+        // The others were told, so none waited out its 30 s fetch timeout on rank 2's bricks
+        // (the run takes about 12 s here, 6 of them the launcher's grace before it kills the
+        // stopped rank once rank 0 has ended).
+        EXPECT_LT(took, std::chrono::seconds(28)) << r.output;
+        auto ref = frames("ref");
+        auto f = frames(name);
+        ASSERT_EQ(f.size(), ref.size()) << r.output;
+        for (size_t i = 0; i < f.size(); ++i)
+            EXPECT_TRUE(f[i].data == ref[i].data) << "frame " << i << " differs after the hang";
+    }
+}
+
 // docs/dsm.md "Failures": with --no-fallback, a brick whose owner is gone
 // cannot be had, and no voxel standing in for it may reach an image. Rank 2 dies mid-session;
 // the others keep a one-brick cache, so they must ask for its bricks again later and cannot.

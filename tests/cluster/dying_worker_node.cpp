@@ -3,8 +3,10 @@
 // `session`, --test-die-rank R and --test-die-after-tiles N: worker rank R exits abruptly
 // (_exit, no goodbye, as a crashed node would) once it has rendered N tiles. It reaches the run
 // through app::setRunOptionsSeam and RunOptions::workerTick; the vmdsm program sets neither, so
-// it has no such flags. Run as `dying_worker_node launch --nodes K -- session ...
+// it has no such flags. --test-hang instead stops that worker (SIGSTOP: alive and connected,
+// making no progress, a hung node) at the same point. Run as `dying_worker_node launch --nodes K -- session ...
 // --test-die-rank R ...`, the launcher starts this program again for every rank.
+#include <signal.h>
 #include <unistd.h>
 
 #include <cstdint>
@@ -24,13 +26,21 @@ int main(int argc, char** argv) {
     vmdsm::app::addSessionCommand(app, exitCode);
     int dieRank = -1;
     uint64_t dieAfterTiles = 0;
+    bool hang = false;
     CLI::App* session = app.get_subcommand("session");
     session->add_option("--test-die-rank", dieRank, "This worker rank exits abruptly ...");
     session->add_option("--test-die-after-tiles", dieAfterTiles, "... once it rendered N tiles");
-    vmdsm::app::setRunOptionsSeam([&dieRank, &dieAfterTiles](vmdsm::cluster::RunOptions& o) {
+    session->add_flag("--test-hang", hang, "... stops itself (SIGSTOP) instead of exiting");
+    vmdsm::app::setRunOptionsSeam([&dieRank, &dieAfterTiles, &hang](vmdsm::cluster::RunOptions& o) {
         if (dieRank < 0) return;
-        o.workerTick = [rank = dieRank, after = dieAfterTiles](int r, uint64_t tiles) {
+        o.workerTick = [rank = dieRank, after = dieAfterTiles, hang](int r, uint64_t tiles) {
             if (r != rank || tiles < after) return;
+            if (hang) {
+                std::fprintf(stderr, "vmdsm worker %d: hanging on purpose (test hook)\n", r);
+                std::fflush(stderr);
+                ::raise(SIGSTOP);  // the launcher kills it (SIGKILL) once rank 0 has ended
+                return;
+            }
             std::fprintf(stderr, "vmdsm worker %d: dying on purpose (test hook)\n", r);
             std::fflush(stderr);
             _exit(3);

@@ -528,6 +528,57 @@ TEST(Communicator, StoppedPeerIsReportedAndPendingRequestsFail) {
         }
 }
 
+// dropPeer(): a peer that is connected but useless (a hung worker) is given up on by hand. It is
+// reported lost with the reason given, requests waiting on it (loop and direct path) fail at
+// once instead of at their timeout, sends to it fail, and the others carry on.
+TEST(Communicator, DroppedPeerIsReportedLostAndPendingRequestsFailAtOnce) {
+    SKIP_WITHOUT_IO_URING();
+    LocalCluster cl;
+    std::atomic<int> lostPeer{-1};
+    std::string reason;
+    std::mutex mu;
+    ASSERT_TRUE(cl.start(3, [&](int r, Communicator& c) {
+        echoSetup(r, c);
+        if (r == 0)
+            c.onPeerLost([&](int p, std::string_view why) {
+                std::lock_guard lk(mu);
+                reason = std::string(why);
+                lostPeer = p;
+            });
+    }));
+    uint64_t x = 1;
+    ConstBuffer b(&x, 8);
+    RequestOptions o;
+    o.timeout = 30000ms;
+    auto pending = cl[0].requestAsync(2, kSilent, Buffers(&b, 1), o);
+    ASSERT_TRUE(pending);
+    std::thread directCaller([&] {
+        CallOptions d;
+        d.path = CallPath::kDirect;
+        d.timeout = 30000ms;
+        auto r = cl[0].call(2, kSilent, Buffers(&b, 1), d);
+        EXPECT_FALSE(r);
+    });
+    std::this_thread::sleep_for(50ms);
+    auto t0 = Clock::now();
+    cl[0].dropPeer(2, "found hung (test)");
+    auto r = pending->wait();
+    directCaller.join();
+    EXPECT_LT(Clock::now() - t0, 2000ms);
+    ASSERT_FALSE(r);
+    ASSERT_TRUE(waitUntil([&] { return lostPeer.load() == 2; }));
+    {
+        std::lock_guard lk(mu);
+        EXPECT_EQ(reason, "found hung (test)");
+    }
+    EXPECT_FALSE(cl[0].peerAlive(2));
+    EXPECT_FALSE(cl[0].send(2, kSilent, std::span<const std::byte>()));
+    cl[0].dropPeer(2, "again");  // idempotent
+    std::string text = "still here";
+    ConstBuffer tb(text.data(), text.size());
+    EXPECT_TRUE(cl[0].call(1, kEcho, Buffers(&tb, 1)));
+}
+
 TEST(Communicator, SlowPeerGetsBackpressureNotUnboundedBuffering) {
     SKIP_WITHOUT_IO_URING();
     LocalCluster cl;
