@@ -251,7 +251,7 @@ Result<nlohmann::json> readSceneJson(const std::string& path) {
     if (in.bad()) return fail(path, ": read error");
     try {
         return nlohmann::json::parse(ss.str());
-    } catch (const nlohmann::json::parse_error& e) {
+    } catch (const nlohmann::json::exception& e) {  // parse_error, or out_of_range: 1e400
         return fail(path, ": not valid JSON: ", e.what());
     }
 }

@@ -32,7 +32,7 @@ std::string jsonPath(std::string_view parent, size_t index) {
 Result<nlohmann::json> parseJson(std::string_view text, std::string_view name) {
     try {
         return nlohmann::json::parse(text.begin(), text.end());
-    } catch (const nlohmann::json::parse_error& e) {
+    } catch (const nlohmann::json::exception& e) {  // parse_error, or out_of_range: 1e400
         return fail(ErrorCode::kInvalidArgument, name, ": not valid JSON: ", e.what());
     }
 }

@@ -280,7 +280,7 @@ Result<Scene> parseScene(const std::string& text, const std::string& path) {
     json j;
     try {
         j = json::parse(text);
-    } catch (const json::parse_error& e) {
+    } catch (const json::exception& e) {  // parse_error, and out_of_range for a number overflow
         return fail(path.empty() ? "scene" : path, ": not valid JSON: ", e.what());
     }
     return parseScene(j, path);

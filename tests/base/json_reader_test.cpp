@@ -121,6 +121,10 @@ TEST(JsonReader, ParseJson) {
     ASSERT_FALSE(bad.ok());
     EXPECT_EQ(bad.message().rfind("scene.json: not valid JSON: ", 0), 0u) << bad.message();
     EXPECT_EQ(bad.code(), ErrorCode::kInvalidArgument);
+    // A number overflow is nlohmann's out_of_range, not a parse_error (found by fuzzing).
+    auto huge = parseJson(R"({"a": 1e400})", "scene.json");
+    ASSERT_FALSE(huge.ok());
+    EXPECT_EQ(huge.message().rfind("scene.json: not valid JSON: ", 0), 0u) << huge.message();
 }
 
 }  // namespace

@@ -111,6 +111,9 @@ TEST(Scene, BadInputNamesTheField) {
     expectError(R"({"isovalue": "forty"})", "isovalue: must be a number");
     expectError(R"({"isovalue": 1, "surfaces": []})", "isovalue: give either");
     expectError(R"({"dataset": "x"})", "isovalue: missing");
+    // A number beyond double's range is nlohmann's out_of_range, not a parse_error (found by
+    // fuzzing: it escaped as an exception).
+    expectError(R"({"isovalue": 1e400})", "not valid JSON");
     expectError(R"({"surfaces": [{"color": [1,0,0]}]})", "surfaces[0].isovalue: missing");
     expectError(R"({"isovalue": 1, "camera": {"eye": [1, 2]}})", "camera.eye: must be an array of 3");
     expectError(R"({"isovalue": 1, "camera": {"projection": "fisheye"}})", "camera.projection");
