@@ -263,6 +263,15 @@ int runSessionCommand(const ClusterCliArgs& a, const SessionOutputs& out) {
                         (unsigned long long)sum->reissued);
             for (const auto& l : sum->lost) std::printf("  %s\n", l.c_str());
         }
+        if (!o.quiet) {
+            auto mib = [](uint64_t b) { return double(b) / (1024.0 * 1024.0); };
+            for (const cluster::RankMemory& m : sum->memory)
+                std::printf("memory: rank %d (%s) peak %.1f MiB resident; at the end %.1f MiB "
+                            "(anon %.1f, file %.1f, shmem %.1f)\n",
+                            m.rank, m.role.c_str(), mib(m.resident.peakBytes),
+                            mib(m.resident.bytes), mib(m.resident.anonBytes),
+                            mib(m.resident.fileBytes), mib(m.resident.shmemBytes));
+        }
         if (sum->dropped)
             std::printf("dropped %d frame(s) whose voxels could not all be read (written: none "
                         "of them); the first: %s\n",
@@ -288,6 +297,16 @@ int runSessionCommand(const ClusterCliArgs& a, const SessionOutputs& out) {
                              {"dsm", o.dsm.describe()},
                              {"volume", o.volume.describe()},
                              {"processes", cluster->size}};
+            nlohmann::json mem = nlohmann::json::array();
+            for (const cluster::RankMemory& m : sum->memory)
+                mem.push_back({{"rank", m.rank},
+                               {"role", m.role},
+                               {"peak_rss_bytes", m.resident.peakBytes},
+                               {"rss_bytes", m.resident.bytes},
+                               {"rss_anon_bytes", m.resident.anonBytes},
+                               {"rss_file_bytes", m.resident.fileBytes},
+                               {"rss_shmem_bytes", m.resident.shmemBytes}});
+            j["memory"] = std::move(mem);
             std::ofstream f(out.summaryJson);
             f << j.dump(2) << "\n";
         }

@@ -54,6 +54,11 @@ Status joinAs(Role& role, net::Communicator& comm, const net::ClusterConfig& clu
 
 }  // namespace
 
+base::ResidentMemory processMemory() {
+    auto m = base::residentMemory();
+    return m ? *m : base::ResidentMemory{};
+}
+
 Result<RunSummary> runCluster(const net::ClusterConfig& cluster, const RunOptions& o,
                               const FrameCallback& onFrame) {
     if (Status s = o.dsm.validate(); !s) return s.error();

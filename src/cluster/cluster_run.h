@@ -30,6 +30,7 @@
 #include <string>
 #include <vector>
 
+#include "base/resident_memory.h"
 #include "cluster/frame_stats.h"
 #include "cluster/interactive.h"
 #include "cluster/session.h"
@@ -76,6 +77,14 @@ struct RunOptions {
     std::function<void(int rank, uint64_t tilesRendered)> workerTick;
 };
 
+struct RankMemory {
+    int rank = 0;
+    std::string role;           // "supervisor", "worker", "renders" (one process)
+    base::ResidentMemory resident;
+};
+// This process's resident memory now (zeros if /proc cannot be read).
+base::ResidentMemory processMemory();
+
 struct RunSummary {
     int frames = 0;          // frames rendered (repeats included)
     double seconds = 0;      // sum of frame times
@@ -88,6 +97,9 @@ struct RunSummary {
     std::string firstDropped;
     std::vector<std::string> lost;  // "rank r: reason"
     bool supervisor = false;        // this process was rank 0 (or the only one)
+    // Resident memory per rank (rank 0's own at the end; a worker's from its last result; a
+    // worker that sent none is absent), docs/results.md "Memory per process".
+    std::vector<RankMemory> memory;
 };
 
 using FrameCallback = std::function<void(const SessionFrame&, const FrameRecord&,

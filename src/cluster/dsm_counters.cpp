@@ -1,6 +1,10 @@
 #include "cluster/dsm_counters.h"
 
 #include <algorithm>
+#include <chrono>
+#include <mutex>
+
+#include "base/resident_memory.h"
 
 namespace vmdsm::cluster {
 
@@ -38,6 +42,27 @@ void fillDsmCounters(const dsm::VolumeStore& store, WorkerCounters& c) {
     } else {
         c.hits = c.accesses;
     }
+}
+
+void fillMemoryCounters(WorkerCounters& c) {
+    static std::mutex mu;
+    static std::chrono::steady_clock::time_point readAt;
+    static base::ResidentMemory last;  // guarded by mu
+    base::ResidentMemory m;
+    {
+        std::lock_guard lk(mu);
+        const auto now = std::chrono::steady_clock::now();
+        if (last.peakBytes == 0 || now - readAt >= std::chrono::milliseconds(20)) {
+            if (auto r = base::residentMemory()) last = *r;  // else keep the last reading
+            readAt = now;
+        }
+        m = last;
+    }
+    c.peakRssBytes = m.peakBytes;
+    c.rssBytes = m.bytes;
+    c.rssAnonBytes = m.anonBytes;
+    c.rssFileBytes = m.fileBytes;
+    c.rssShmemBytes = m.shmemBytes;
 }
 
 }  // namespace vmdsm::cluster

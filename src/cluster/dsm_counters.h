@@ -13,4 +13,8 @@ namespace vmdsm::cluster {
 // the page and replicated stores (their hits are derived from it).
 void fillDsmCounters(const dsm::VolumeStore& store, WorkerCounters& c);
 
+// Fills the resident-memory fields of `c` (base/resident_memory.h). /proc is read at most every
+// 20 ms (a result is sent per task, many per frame); in between the last reading is reused.
+void fillMemoryCounters(WorkerCounters& c);
+
 }  // namespace vmdsm::cluster

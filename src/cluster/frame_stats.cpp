@@ -27,6 +27,11 @@ WorkerCounters difference(const WorkerCounters& a, const WorkerCounters& b) {
     d.failures = sub(a.failures, b.failures);
     d.netBytesIn = sub(a.netBytesIn, b.netBytesIn);
     d.netBytesOut = sub(a.netBytesOut, b.netBytesOut);
+    d.peakRssBytes = a.peakRssBytes;  // levels: the later snapshot's
+    d.rssBytes = a.rssBytes;
+    d.rssAnonBytes = a.rssAnonBytes;
+    d.rssFileBytes = a.rssFileBytes;
+    d.rssShmemBytes = a.rssShmemBytes;
     return d;
 }
 

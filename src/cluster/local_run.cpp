@@ -50,6 +50,7 @@ Result<RunSummary> runLocal(const RunOptions& o, OpenedVolume& v, const FrameCal
                 now.cells = cellsTotal;
                 now.accesses = cellsTotal;
                 fillDsmCounters(**store, now);
+                fillMemoryCounters(now);
                 rec.seconds = st->seconds;
                 rec.isovalue = fc.spec().surfaces[0].isovalue;
                 rec.timestep = fp.timestep;
@@ -70,6 +71,7 @@ Result<RunSummary> runLocal(const RunOptions& o, OpenedVolume& v, const FrameCal
                     return finishGrid(v, ownedFinestLevel(v.layout(), v.mc, **store, 0));
                 };
             out = frameLoop(o, v, 0, one, onFrame);
+            if (out) out->memory = {RankMemory{0, "renders", processMemory()}};
         });
     });
     pool.stop();

@@ -123,6 +123,12 @@ struct WorkerCounters {
     uint64_t failures = 0;
     uint64_t netBytesIn = 0;     // all bytes this worker received (headers included)
     uint64_t netBytesOut = 0;
+    // The worker process's resident memory (base/resident_memory.h), levels, not cumulative.
+    uint64_t peakRssBytes = 0;
+    uint64_t rssBytes = 0;
+    uint64_t rssAnonBytes = 0;
+    uint64_t rssFileBytes = 0;
+    uint64_t rssShmemBytes = 0;
 };
 static_assert(std::is_trivially_copyable_v<WorkerCounters>);
 

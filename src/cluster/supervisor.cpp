@@ -27,6 +27,12 @@ WorkerCounters newest(const WorkerCounters& a, const WorkerCounters& b) {
     m.failures = mx(a.failures, b.failures);
     m.netBytesIn = mx(a.netBytesIn, b.netBytesIn);
     m.netBytesOut = mx(a.netBytesOut, b.netBytesOut);
+    m.peakRssBytes = mx(a.peakRssBytes, b.peakRssBytes);
+    // The current resident figures: of the snapshot with the later peak-or-equal, i.e. b's.
+    m.rssBytes = b.rssBytes;
+    m.rssAnonBytes = b.rssAnonBytes;
+    m.rssFileBytes = b.rssFileBytes;
+    m.rssShmemBytes = b.rssShmemBytes;
     return m;
 }
 }  // namespace

@@ -102,6 +102,8 @@ public:
     // Why the last kDropped frame was dropped ("rank 2: worker 2: task 7 read voxels that …").
     const std::string& droppedReason() const { return droppedReason_; }
     const std::vector<std::string>& lostReasons() const { return lostReasons_; }
+    // Per rank, the last counters seen (all zero for a rank that sent no result).
+    const std::vector<WorkerCounters>& lastCounters() const { return last_; }
     uint64_t reissuedTotal() const { return reissuedTotal_; }
 
 private:

@@ -160,6 +160,16 @@ Result<RunSummary> SupervisorRun::run(const FrameCallback& onFrame) {
     comm_.stop();
     if (!sum) return sum.error();
     sum->lost = sup.lostReasons();
+    sum->memory.push_back(RankMemory{0, "supervisor", processMemory()});
+    const std::vector<WorkerCounters>& last = sup.lastCounters();
+    for (int w = 1; w < int(last.size()); ++w) {
+        const WorkerCounters& c = last[size_t(w)];
+        if (c.peakRssBytes == 0) continue;  // no result from it
+        sum->memory.push_back(RankMemory{
+            w, "worker",
+            base::ResidentMemory{c.peakRssBytes, c.rssBytes, c.rssAnonBytes, c.rssFileBytes,
+                                 c.rssShmemBytes}});
+    }
     return sum;
 }
 

@@ -120,6 +120,7 @@ Result<RunSummary> WorkerRun::run() {
     dsm::VolumeStore& storeRef = **store;
     auto dsmCounters = [&storeRef, this](WorkerCounters& c) {
         fillDsmCounters(storeRef, c);
+        fillMemoryCounters(c);
         const net::NetStats ns = comm_.stats();
         c.netBytesIn = ns.totalReceived().bytes;
         c.netBytesOut = ns.totalSent().bytes;

@@ -291,4 +291,46 @@ TEST_F(ClusterSession, CtrlCStopsTheWholeClusterCleanly) {
     vmdsm::testutil::expectNoProcessOrSharedMemoryLeft(tag);
 }
 
+// The summary reports every rank's resident memory, and the figures mean something: a page-DSM
+// worker holds its share of the volume (half of 16 MiB here) and its cache, where a replicated
+// worker holds all of it (docs/results.md "Memory per process").
+TEST_F(ClusterSession, MemoryPerRankIsReportedAndAPageDsmWorkerHoldsItsShareNotTheVolume) {
+    auto memoryOf = [&](const std::string& name, std::vector<std::string> dsm) {
+        std::vector<std::string> a{exe_, "launch", "--nodes", "3", "--timeout", "100", "--",
+                                   "session", "--gen", "rm", "--cube", "256", "--width", "48",
+                                   "--height", "32", "--max-frames", "2", "--quiet",
+                                   "--summary-file", (dir_ / (name + ".json")).string()};
+        a.insert(a.end(), dsm.begin(), dsm.end());
+        auto r = run(a, std::chrono::seconds(120), (dir_ / (name + ".log")).string());
+        EXPECT_EQ(r.status, 0) << r.output;
+        std::ifstream f(dir_ / (name + ".json"));
+        EXPECT_TRUE(f.good()) << "no summary file\n" << r.output;
+        if (!f.good()) return nlohmann::json::array();
+        return nlohmann::json::parse(f).value("memory", nlohmann::json::array());
+    };
+    const nlohmann::json page = memoryOf("page", {"--dsm", "page", "--cache-bytes", "256k"});
+    const nlohmann::json repl = memoryOf("replicated", {"--dsm", "replicated"});
+    ASSERT_EQ(page.size(), 3u) << page.dump();
+    ASSERT_EQ(repl.size(), 3u) << repl.dump();
+    auto held = [](const nlohmann::json& m) {  // what is the process's own: heap and memfds
+        return m.value("rss_anon_bytes", uint64_t(0)) + m.value("rss_shmem_bytes", uint64_t(0));
+    };
+    for (const nlohmann::json* run : {&page, &repl}) {
+        for (size_t i = 0; i < 3; ++i) {
+            const nlohmann::json& m = (*run)[i];
+            EXPECT_EQ(m.value("rank", -1), int(i)) << m.dump();
+            EXPECT_EQ(m.value("role", ""), i == 0 ? "supervisor" : "worker") << m.dump();
+            EXPECT_GT(m.value("rss_bytes", uint64_t(0)), 0u) << m.dump();
+            EXPECT_GE(m.value("peak_rss_bytes", uint64_t(0)), m.value("rss_bytes", uint64_t(0)))
+                << m.dump();
+        }
+    }
+    constexpr uint64_t kMiB = 1024 * 1024;
+    for (size_t w : {1u, 2u}) {
+        // 16 MiB replicated against 8 MiB owned + 0.25 MiB cache: at least 4 MiB apart.
+        EXPECT_LT(held(page[w]) + 4 * kMiB, held(repl[w]))
+            << "page: " << page[w].dump() << "\nreplicated: " << repl[w].dump();
+    }
+}
+
 }  // namespace
