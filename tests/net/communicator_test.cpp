@@ -476,10 +476,12 @@ TEST(Communicator, BarrierSurvivesALeaverButFailsWhenARankIsMissing) {
 
 TEST(Communicator, StoppedPeerIsReportedAndPendingRequestsFail) {
     SKIP_WITHOUT_IO_URING();
-    LocalCluster cl;
+    // Declared before the cluster: its peer-lost callback may still run while the cluster
+    // stops at the end of the test (the other ranks leaving), so these must outlive it.
     std::atomic<int> lostPeer{-1};
     std::string reason;
     std::mutex mu;
+    LocalCluster cl;
     ASSERT_TRUE(cl.start(3, [&](int r, Communicator& c) {
         echoSetup(r, c);
         if (r == 0)
@@ -533,10 +535,12 @@ TEST(Communicator, StoppedPeerIsReportedAndPendingRequestsFail) {
 // once instead of at their timeout, sends to it fail, and the others carry on.
 TEST(Communicator, DroppedPeerIsReportedLostAndPendingRequestsFailAtOnce) {
     SKIP_WITHOUT_IO_URING();
-    LocalCluster cl;
+    // Declared before the cluster: its peer-lost callback may still run while the cluster
+    // stops at the end of the test (the other ranks leaving), so these must outlive it.
     std::atomic<int> lostPeer{-1};
     std::string reason;
     std::mutex mu;
+    LocalCluster cl;
     ASSERT_TRUE(cl.start(3, [&](int r, Communicator& c) {
         echoSetup(r, c);
         if (r == 0)
