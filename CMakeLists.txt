@@ -60,12 +60,19 @@ if(NOT VMDSM_LIBRARIES_ONLY)
 endif()
 
 if(VMDSM_BUILD_TESTS)
+  # The test programs' own files at -O1 in Release: the libraries they test stay at -O3, and the
+  # tests' template-heavy files (renderer instantiations, gtest) compile in half the time, which
+  # is most of CI's build. x86-64-v2 has no FMA, so no contraction differs between the levels.
+  get_directory_property(vmdsm_options_before_tests COMPILE_OPTIONS)
+  add_compile_options($<$<CONFIG:Release>:-O1>)
   add_subdirectory(tests/testutil)  # vmdsm_testutil, linked by every test binary
   foreach(dir ${vmdsm_test_folders})
     if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/tests/${dir}/CMakeLists.txt)
       add_subdirectory(tests/${dir})
     endif()
   endforeach()
+# bench/ (below) is measured: back to the build type's own level.
+  set_directory_properties(PROPERTIES COMPILE_OPTIONS "${vmdsm_options_before_tests}")
 endif()
 
 if(VMDSM_FUZZ OR VMDSM_BUILD_TESTS)
