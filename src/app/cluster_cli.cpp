@@ -72,7 +72,8 @@ void addClusterOnlyOptions(CLI::App* cmd, ClusterCliArgs& a) {
         ->capture_default_str()
         ->group(sg);
     cmd->add_option("--stall-timeout", a.stallTimeoutS,
-                    "Seconds a frame may make no progress before the run fails")
+                    "Seconds a worker may make no progress before it is treated as lost (its tasks "
+                    "re-issued, its bricks read by fallback); the frame fails when none is left")
         ->capture_default_str()
         ->group(sg);
     addDsmOptions(*cmd, a.dsm);

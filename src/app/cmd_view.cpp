@@ -390,7 +390,7 @@ void addViewCommand(CLI::App& app, int& exitCode) {
     cmd->add_option("--start-timeout", c.startTimeoutS, "Seconds to wait for every worker")
         ->capture_default_str()
         ->group(cg);
-    cmd->add_option("--stall-timeout", c.stallTimeoutS, "Seconds a frame may make no progress")
+    cmd->add_option("--stall-timeout", c.stallTimeoutS, "Seconds a worker may make no progress before it is treated as lost")
         ->capture_default_str()
         ->group(cg);
     addDsmOptions(*cmd, c.dsm);
