@@ -231,16 +231,11 @@ def render(scene=None, *, dataset=None, threads=None, **fields):
 
     The GIL is released while the frame renders. A wrong scene field raises
     vmdsm.InvalidArgument (a ValueError) with the scene parser's message naming the field; a
-    file that cannot be read raises vmdsm.Error. There is no transfer function: the renderer
-    draws isosurfaces and maximum intensity projections (whose value window is "mip":
-    {"window": [lo, hi], "color": [r, g, b]}); direct volume rendering is not built yet.
+    file that cannot be read raises vmdsm.Error. A MIP is coloured through
+    transfer_function={"colormap": "viridis"} or {"points": [[x, r, g, b, opacity], ...]}
+    over its value window ("mip": {"window": [lo, hi]}); direct volume rendering is not built.
     """
     s = _load_scene(scene)
-    if "transfer_function" in fields or "transfer_function" in s:
-        raise NotImplementedError(
-            "transfer_function: vmdsm renders isosurfaces and maximum intensity projections; "
-            "direct volume rendering with a transfer function is not built yet. A MIP maps its "
-            "value window linearly: \"mip\": {\"window\": [lo, hi], \"color\": [r, g, b]}")
     iso = fields.pop("isovalue", None)
     if iso is not None:
         if isinstance(iso, (list, tuple)):

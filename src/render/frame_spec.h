@@ -21,12 +21,14 @@
 
 #include <array>
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include "render/camera.h"
 #include "render/method.h"
 #include "render/ray.h"
+#include "render/transfer_function.h"
 #include "volume/macrocell_grid.h"
 #include "volume/result.h"
 
@@ -86,7 +88,10 @@ struct DepthCueParams {
 
 struct MipParams {
     double lo = 0, hi = -1;  // value window mapped to [0, 1]; hi < lo: the data range
-    Vec3 color{1.0};
+    Vec3 color{1.0};         // without a transfer function: colour = color × the window's t
+    // With one: colour = its colour at t, composited over the background by its opacity at t.
+    // Shared and immutable: frame specs are copied per frame.
+    std::shared_ptr<const TransferFunction> transfer;
 };
 
 enum class Mode { kIsosurface, kMip };

@@ -86,7 +86,7 @@ Status parseInto(const json& j, Scene& s) {
     VMDSM_TRY(r.keys(j, "",
                      {"description", "dataset", "mode", "isovalue", "surfaces", "camera", "image",
                       "lights", "ambient", "diffuse", "effects", "phong", "depth_cue", "mip",
-                      "background", "method", "view", "macrocells", "shadow_bias"}));
+                      "transfer_function", "background", "method", "view", "macrocells", "shadow_bias"}));
     FrameSpec& f = s.frame;
     std::string text;
     VMDSM_TRY(r.string(j, "description", "", text));
@@ -209,6 +209,11 @@ Status parseInto(const json& j, Scene& s) {
         }
         VMDSM_TRY(r.vec3(m, "color", "mip", f.mip.color));
     }
+    if (j.contains("transfer_function")) {
+        auto tf = TransferFunction::fromJson(j["transfer_function"], "transfer_function");
+        if (!tf) return tf.error();
+        f.mip.transfer = std::make_shared<const TransferFunction>(std::move(*tf));
+    }
     VMDSM_TRY(r.vec3(j, "background", "", f.background));
     if (j.contains("method")) {
         std::string m;
@@ -260,6 +265,10 @@ unknown key, a wrong type or a bad value is an error naming the file and the fie
   phong        {"specular": 0.4, "shininess": 32}
   depth_cue    {"start", "end" (world distances), "strength": 0.75, "color" (the background)}
   mip          {"window": [lo, hi] (the data range), "color"}
+  transfer_function  the MIP's colours over its window: {"colormap": "viridis"} (grayscale,
+               viridis, inferno, plasma, cool-warm, hot, jet) or {"points": [[x, r, g, b, opacity],
+               ...]} (x from 0 to 1, increasing), optional "opacity": [[x, a], ...]; the colour
+               is composited over the background by the opacity
   ambient 0.15, diffuse 0.85, background [r, g, b], shadow_bias 0.05 (voxels), macrocells true,
   method       "exact" (default), "exact-float", "reference", "neubauer:K", "linear", "sampled:DT"
   view         "shaded" (default), "normal", "tiles", "bricks", "tiles+bricks" (paper Figure 6)

@@ -164,6 +164,10 @@ struct TileKernel {
             ++r.counters_.hits;
             const double g = std::clamp((m->value - f.mipLo()) / (f.mipHi() - f.mipLo()), 0.0, 1.0);
             Vec3 c = spec.mip.color * g;
+            if (spec.mip.transfer) {
+                const double a = spec.mip.transfer->opacity(g);
+                c = spec.mip.transfer->color(g) * a + spec.background * (1.0 - a);
+            }
             if (bricksView) c = brickHueAt(f, m->voxel) * g;
             setColor(px, clampColor(c * tileLight));
             px.depth = m->t;

@@ -169,9 +169,22 @@ def test_scene_file_and_dataset_path(sphere, tmp_path):
     assert np.array_equal(from_file.rgb, from_path.rgb)
 
 
-def test_transfer_function_is_not_faked(sphere):
-    with pytest.raises(NotImplementedError, match="direct volume rendering"):
-        vmdsm.render(top_view(), dataset=sphere, transfer_function=[(0, [0, 0, 0, 0])])
+def test_transfer_function_colours_the_mip(sphere):
+    """A constant colour at half opacity over the background, on every pixel that meets the
+    volume; a grayscale map equals the plain MIP; a bad map is InvalidArgument, named."""
+    plain = vmdsm.render(top_view(mode="mip"), dataset=sphere)
+    gray = vmdsm.render(top_view(mode="mip", transfer_function={"colormap": "grayscale"}),
+                        dataset=sphere)
+    assert np.array_equal(plain.rgb, gray.rgb)
+    tf = {"points": [[0, 0.8, 0.4, 0.0, 0.5], [1, 0.8, 0.4, 0.0, 0.5]]}
+    f = vmdsm.render(top_view(mode="mip", transfer_function=tf, background=[0.2, 0.0, 0.4]),
+                     dataset=sphere)
+    hit = f.mask
+    assert hit.sum() > 100
+    want = np.array([0.5, 0.2, 0.2], dtype=np.float32)  # 0.5 * colour + 0.5 * background
+    assert np.allclose(f.rgb_float[hit], want, atol=1e-6)
+    with pytest.raises(vmdsm.InvalidArgument, match="transfer_function.colormap"):
+        vmdsm.render(top_view(mode="mip", transfer_function={"colormap": "nope"}), dataset=sphere)
 
 
 def test_concurrent_renders_of_one_dataset(sphere):
