@@ -1,5 +1,5 @@
 // HandshakeSlots: the bookkeeping that lets one listener serve many handshakes at once without
-// letting strangers crowd out the real ranks (mesh_join.cpp, issue 18 item 2).
+// letting strangers crowd out the real ranks (mesh_join.cpp).
 //
 // Before, the join's acceptor authenticated one connection at a time with the handshake timeout
 // each, so four silent connections to rank 0 kept the real ranks out for four timeouts. Now each

@@ -150,7 +150,7 @@ TEST_F(ClusterSession, AWorkerKilledMidSessionIsReplacedAndEveryFrameIsWhole) {
         EXPECT_TRUE(f[i].data == ref[i].data) << "frame " << i << " differs after the kill";
 }
 
-// Issue 18 item 8: a worker that hangs (SIGSTOP: alive, connected, no progress) mid-session is
+// A worker that hangs (SIGSTOP: alive, connected, no progress) mid-session is
 // treated as lost after --stall-timeout: its tasks go to the others, their DSMs drop it and fill
 // its bricks by regenerating them, and the session goes on; every frame is written and
 // bit-identical to a clean run. Before, the stalled frame failed the whole session.

@@ -1,4 +1,4 @@
-// The join with strangers at the door (issue 18 item 2): silent connections held open, slowloris
+// The join with strangers at the door: silent connections held open, slowloris
 // (a Hello trickled one byte at a time) and a connection flood at rank 0 while the real ranks
 // join. Before, the join's acceptor served one handshake at a time with the handshake timeout
 // (5 s) each, so each of these kept the real ranks out for 5 s or more per connection; now the

@@ -336,7 +336,7 @@ TEST_F(ServerTest, StopClosesConnectionsAndJoinsEveryThread) {
 }
 
 // Strangers without the token hold 200 connections, half idle and half in the middle of a
-// request head (issue 18 item 7): a client with the token is still served within a second, on a
+// request head: a client with the token is still served within a second, on a
 // fresh connection from the same (loopback) source. Before, 64 such connections filled the
 // connection limit and every newcomer was closed until their 30 s timeout.
 TEST_F(ServerTest, ARealClientIsServedWithin1sWhile200IdleConnectionsAreOpen) {

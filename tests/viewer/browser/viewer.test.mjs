@@ -93,7 +93,7 @@ try {
   page.on('request', (r) => requests.push(r.url()));
 
   // Strangers without the token hold 200 connections, half idle and half in the middle of a
-  // request head, while the page loads (issue 18 item 7; docs/viewer.md "Security model"):
+  // request head, while the page loads (docs/viewer.md "Security model"):
   // the page and its WebSocket are still served at once. Before, 64 of them locked it out.
   const held = await Promise.all(Array.from({ length: 200 }, (_, i) => new Promise((resolve) => {
     const s = connect(Number(url.port), url.hostname);
