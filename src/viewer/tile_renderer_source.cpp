@@ -103,8 +103,10 @@ render::FrameSpec TileRendererSource::fromView(const ViewState& v) {
     s.lights = {key, fill};
     s.ambient = 0.14;
     s.diffuse = 0.86;
+    // The effect toggles stay in the view state while the page shows a MIP (so the way back to
+    // the isosurface finds them as they were), but a MIP takes none of them.
     s.effects = render::effect::kNone;
-    s.effects |= toEffectMask(v.effects);
+    if (s.mode == render::Mode::kIsosurface) s.effects |= toEffectMask(v.effects);
     s.background = render::Vec3(0.035, 0.04, 0.052);
     s.mip.color = render::Vec3(1.0, 0.93, 0.82);
     switch (v.diagnostic) {

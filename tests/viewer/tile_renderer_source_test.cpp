@@ -101,6 +101,21 @@ TEST_F(TileRendererSourceTest, RendersTheSurfaceAndReactsToEveryParameter) {
     EXPECT_GT(render(*s, shadows).stats.shadowRays, 0u);
 }
 
+TEST_F(TileRendererSourceTest, AMipIgnoresTheShadingEffectsTheViewStillHolds) {
+    // The page keeps its effect toggles while it shows a MIP (for the way back to the
+    // isosurface); the frame must render, identical to a MIP without them, not fail.
+    auto s = open();
+    ASSERT_TRUE(s);
+    ViewState mip = view(*s);
+    mip.mode = RenderMode::kMip;
+    ViewState mipWithEffects = mip;
+    mipWithEffects.effects = {true, true, true};
+    EXPECT_EQ(TileRendererSource::fromView(mipWithEffects).effects, render::effect::kNone);
+    const Frame plain = render(*s, mip), withEffects = render(*s, mipWithEffects);
+    EXPECT_EQ(plain.rgb, withEffects.rgb);
+    EXPECT_EQ(withEffects.stats.shadowRays, 0u);
+}
+
 TEST_F(TileRendererSourceTest, SameImageForAnyThreadCount) {
     auto one = open(1), three = open(3);
     ASSERT_TRUE(one && three);

@@ -357,6 +357,12 @@
     $('fxShadows').checked = v.effects.shadows;
     $('fxHighlights').checked = v.effects.phong;
     $('fxDepth').checked = v.effects.depth_cue;
+    // A MIP has no shading effects: the toggles keep their state for the isosurface but are off
+    // limits meanwhile (the server ignores them for a MIP).
+    for (const id of ['fxShadows', 'fxHighlights', 'fxDepth']) {
+      $(id).disabled = v.mode === 'mip';
+      $(id).parentElement.classList.toggle('inapplicable', v.mode === 'mip');
+    }
     $('histWrap').style.opacity = v.mode === 'mip' ? '0.45' : '1';
     drawHistogram();
   }
@@ -538,7 +544,9 @@
       isovalue: v.isovalue,
       timestep: v.timestep,
       mode: v.mode,
-      effects: Object.assign({}, v.effects),
+      // What the frame applied: a session file's MIP frame takes no effects.
+      effects: v.mode === 'mip' ? { shadows: false, phong: false, depth_cue: false }
+                                : Object.assign({}, v.effects),
     });
     $('recInfo').textContent = `recording… ${S.recording.frames.length} frames`;
   }

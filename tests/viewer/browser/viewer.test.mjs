@@ -221,6 +221,37 @@ try {
   }
   check((await V('view')).effects.shadows === true, 'the shadows toggle is on in the view state');
 
+  // ---------------------------------------------------------------- MIP with the effects on
+  // Effects that do not apply to a MIP are ignored (no error, the page stays consistent) and
+  // come back with the isosurface.
+  seq = await V('seq');
+  await page.click('label:has(#fxHighlights)');
+  await waitFinal(seq + 1, 'highlights');
+  const isoFx = await thumb();
+  seq = await V('seq');
+  await page.click('#mode button[data-v="mip"]');
+  const mipShown = await waitFinal(seq + 1, 'MIP with shadows and highlights on');
+  const mipFx = await thumb();
+  check(mipShown && diff(isoFx, mipFx) > 0.5, 'MIP with shadows and highlights on is rendered',
+        `mean |Δ| ${diff(isoFx, mipFx).toFixed(2)}`);
+  const toastShown = await page.evaluate(() => document.getElementById('toast').classList.contains('show'));
+  check(!toastShown, 'and shows no error', await page.textContent('#toast'));
+  const fxDisabled = await page.evaluate(() => ['fxShadows', 'fxHighlights', 'fxDepth'].map((id) => document.getElementById(id).disabled));
+  check(fxDisabled.every((d) => d), 'the effect toggles are off limits in MIP mode', JSON.stringify(fxDisabled));
+  const fxKept = (await V('view')).effects;
+  check(fxKept.shadows === true && fxKept.phong === true, 'the view state keeps the effects for the isosurface', JSON.stringify(fxKept));
+  seq = await V('seq');
+  await page.click('#mode button[data-v="iso"]');
+  await waitFinal(seq + 1, 'back to the isosurface with its effects');
+  const isoBack = await thumb();
+  check(diff(isoFx, isoBack) < 0.5, 'back to the isosurface, the same picture with its effects',
+        `mean |Δ| ${diff(isoFx, isoBack).toFixed(2)}`);
+  const fxEnabled = await page.evaluate(() => ['fxShadows', 'fxHighlights', 'fxDepth'].map((id) => !document.getElementById(id).disabled));
+  check(fxEnabled.every((e) => e), 'and the effect toggles are usable again', JSON.stringify(fxEnabled));
+  seq = await V('seq');
+  await page.click('label:has(#fxHighlights)');
+  await waitFinal(seq + 1, 'highlights off');
+
   // ---------------------------------------------------------------- zoom with the wheel
   seq = await V('seq');
   const dist = (c) => Math.hypot(c.eye[0] - c.target[0], c.eye[1] - c.target[1], c.eye[2] - c.target[2]);
