@@ -19,13 +19,16 @@
 #include "base/format.h"
 #include "volume/bricker.h"
 #include "volume/importers/importers.h"
+#include "volume/series_bricker.h"
+#include "volume/series_inputs.h"
 
 namespace vmdsm::app {
 
 namespace {
 
 struct BrickArgs {
-    std::string input, output, format = "auto", type, endian, memory = "1G", array;
+    std::vector<std::string> inputs;
+    std::string output, timesteps, format = "auto", type, endian, memory = "1G", array;
     std::vector<uint64_t> dims, levels;
     std::vector<double> spacing;
     uint64_t skip = 0;
@@ -102,6 +105,43 @@ private:
     std::chrono::steady_clock::time_point start_;
 };
 
+// A time series: every step bricked (volume/series_bricker.h) under one progress bar.
+template <typename Error>
+int runSeries(const BrickArgs& a, const std::vector<volume::SeriesStepSource>& steps,
+              const volume::BrickerOptions& opt, ProgressBar& bar, uint64_t memory,
+              const Error& error) {
+    auto r = volume::brickSeries(steps, a.output, opt);
+    bar.clear();
+    if (!r) return error(r.message());
+    if (a.quiet) return 0;
+    const auto& h = r->steps.front().header;
+    double lo = h.valueMin, hi = h.valueMax;
+    uint64_t bytes = 0, mapped = 0;
+    for (const auto& s : r->steps) {
+        lo = std::min(lo, s.header.valueMin);
+        hi = std::max(hi, s.header.valueMax);
+        bytes += s.header.fileBytes;
+        mapped += s.nonFiniteMapped;
+    }
+    const double mbs = r->seconds > 0 ? double(steps.front().source.dataBytes()) *
+                                            double(steps.size()) / r->seconds / 1e6
+                                      : 0;
+    std::printf("%s: %zu timesteps (%d..%d) of %llu x %llu x %llu %s, value range [%g, %g], %zu "
+                "files of %s in all, %.2f s (%.0f MB/s of voxels), %u step%s at a time, memory "
+                "plan %s of %s\n",
+                a.output.c_str(), steps.size(), steps.front().timestep, steps.back().timestep,
+                (unsigned long long)h.dims[0], (unsigned long long)h.dims[1],
+                (unsigned long long)h.dims[2],
+                std::string(volume::voxelTypeName(h.voxelType)).c_str(), lo, hi, r->files.size(),
+                formatBytes(double(bytes)).c_str(), r->seconds, mbs, r->concurrent,
+                r->concurrent == 1 ? "" : "s", formatBytes(double(r->planBytes)).c_str(),
+                formatBytes(double(memory)).c_str());
+    if (opt.nanTo && mapped > 0)
+        std::fprintf(stderr, "vmdsm brick: %llu NaN/Inf voxels stored as %g\n",
+                     (unsigned long long)mapped, double(*opt.nanTo));
+    return 0;
+}
+
 int runBrick(const BrickArgs& a, bool nanToGiven) {
     auto error = [](const std::string& msg) {
         std::fprintf(stderr, "vmdsm brick: error: %s\n", msg.c_str());
@@ -116,7 +156,7 @@ int runBrick(const BrickArgs& a, bool nanToGiven) {
     std::optional<volume::RawParams> raw;
     if (rawFlags || *format == volume::InputFormat::kRaw) {
         if (a.dims.size() != 3 || a.type.empty())
-            return error(a.input + ": raw input needs --dims X Y Z and --type " +
+            return error(a.inputs[0] + ": raw input needs --dims X Y Z and --type " +
                          "uint8|uint16|int16|float32");
         volume::RawParams p;
         p.dims = {a.dims[0], a.dims[1], a.dims[2]};
@@ -131,11 +171,27 @@ int runBrick(const BrickArgs& a, bool nanToGiven) {
     if (!memory || *memory == 0) return error("--memory '" + a.memory + "' is not a size (e.g. 1G, 512M)");
 
     std::error_code ec;
-    if (std::filesystem::exists(a.output, ec) && std::filesystem::exists(a.input, ec) &&
-        std::filesystem::equivalent(a.input, a.output, ec))
-        return error(a.output + ": the output would overwrite the input");
 
-    auto src = volume::importVolume(a.input, *format, raw, volume::ImportOptions{a.array});
+    auto series = volume::expandSeriesInputs(a.inputs, a.timesteps);
+    if (!series) return error(series.message());
+    if (series->empty() && !a.timesteps.empty())
+        return error(a.inputs[0] + ": --timesteps needs a printf pattern (sim_%04d.nrrd) or as "
+                     "many inputs as timesteps");
+    const std::string& input = series->empty() ? a.inputs[0] : series->front().path;
+    if (series->empty() && std::filesystem::exists(a.output, ec) &&
+        std::filesystem::exists(input, ec) && std::filesystem::equivalent(input, a.output, ec))
+        return error(a.output + ": the output would overwrite the input");
+    std::vector<volume::SeriesStepSource> steps;
+    for (const volume::SeriesInput& in : *series) {
+        if (std::filesystem::exists(a.output, ec) && std::filesystem::equivalent(in.path, a.output, ec))
+            return error(a.output + ": the output would overwrite the input " + in.path);
+        auto s = volume::importVolume(in.path, *format, raw, volume::ImportOptions{a.array});
+        if (!s) return error(s.message() + " (timestep " + std::to_string(in.timestep) + ")");
+        steps.push_back({std::move(*s), in.timestep});
+    }
+    auto src = series->empty()
+                   ? volume::importVolume(input, *format, raw, volume::ImportOptions{a.array})
+                   : Result<volume::ImportSource>(steps.front().source);
     if (!src) return error(src.message());
 
     volume::BrickerOptions opt;
@@ -158,10 +214,14 @@ int runBrick(const BrickArgs& a, bool nanToGiven) {
     ProgressBar bar(tty && !a.quiet);
     if (!a.quiet) {
         for (const std::string& w : src->warnings)
-            std::fprintf(stderr, "vmdsm brick: warning: %s: %s\n", a.input.c_str(), w.c_str());
-        if (tty) std::fprintf(stderr, "%s: %s\n", a.input.c_str(), src->describe().c_str());
+            std::fprintf(stderr, "vmdsm brick: warning: %s: %s\n", input.c_str(), w.c_str());
+        if (tty) std::fprintf(stderr, "%s: %s%s\n", input.c_str(), src->describe().c_str(),
+                              steps.empty() ? "" : (" (timestep " + std::to_string(
+                                  steps.front().timestep) + " of " + std::to_string(steps.size()) +
+                                  " timesteps)").c_str());
     }
     opt.progress = [&](const volume::BrickProgress& p) { bar.update(p); };
+    if (!steps.empty()) return runSeries(a, steps, opt, bar, *memory, error);
     auto r = volume::brickVolume(*src, a.output, opt);
     bar.clear();
     if (!r) return error(r.message());
@@ -191,8 +251,14 @@ void addBrickCommand(CLI::App& app, int& exitCode) {
         "Import a volume (raw, NRRD, MetaImage, NIfTI-1, VTK legacy, MRC/CCP4, TIFF stack, VTK XML, HDF5, DICOM) into a "
         "bricked dataset, out of core and multi-threaded");
     auto a = std::make_shared<BrickArgs>();
-    cmd->add_option("INPUT", a->input, "Input volume file (or a directory of TIFF or DICOM slices, or a DICOMDIR)")
+    cmd->add_option("INPUT", a->inputs,
+                    "Input volume file (or a directory of TIFF or DICOM slices, or a DICOMDIR); "
+                    "several files, a quoted glob ('sim_*.nrrd') or a printf pattern "
+                    "(sim_%04d.nrrd with --timesteps) make a time series")
         ->required();
+    cmd->add_option("--timesteps", a->timesteps,
+                    "Time series: FIRST:LAST[:STEP] (LAST included), the timesteps a printf "
+                    "pattern's %d takes; with several inputs, their timesteps (default 0, 1, ...)");
     cmd->add_option("-o,--output", a->output, "Output bricked dataset (.vmdsm)")->required();
     cmd->add_option("--format", a->format, "Input format (default: from the name, else the contents)")
         ->check(CLI::IsMember({"auto", "raw", "nrrd", "mhd", "nifti", "vtk", "mrc", "tiff", "vti",
@@ -234,7 +300,9 @@ void addBrickCommand(CLI::App& app, int& exitCode) {
         "Memory: --memory bounds the whole process (default 1G, suffixes K M G T), whatever the "
         "input size; the bricker says before it writes anything if the bound is too small.\n"
         "Output: written as OUTPUT.tmp-PID-N and renamed when complete, so a failed or "
-        "interrupted run leaves nothing that reads as valid. A progress bar is drawn on stderr "
+        "interrupted run leaves nothing that reads as valid. A time series writes one dataset per "
+        "timestep (OUTPUT without .vmdsm, then .tNNNN.vmdsm) and OUTPUT as its manifest, last "
+        "(docs/formats.md, \"Time series\"). A progress bar is drawn on stderr "
         "only when it is a terminal. Errors name the file and the reason; exit status 1.\n"
         "Examples:\n"
         "  vmdsm brick bonsai.nii.gz -o bonsai.vmdsm\n"
@@ -244,6 +312,8 @@ void addBrickCommand(CLI::App& app, int& exitCode) {
         "  vmdsm brick density.mrc --nan-to 0 --memory 256M --threads 4 -o density.vmdsm\n"
         "  vmdsm brick slices/ --spacing 0.5 0.5 2 -o stack.vmdsm   (a directory of .tif files)\n"
         "  vmdsm brick sim.h5:/fields/density -o density.vmdsm\n"
+        "  vmdsm brick sim_%04d.nrrd --timesteps 0:270:10 -o sim.vmdsm   (a time series: "
+        "sim.t0000.vmdsm ... and the manifest sim.vmdsm)\n"
         "See docs/bricking.md for how it works and what it costs.");
     cmd->callback([a, nan, &exitCode] { exitCode = runBrick(*a, nan->count() > 0); });
 }

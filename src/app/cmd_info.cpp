@@ -6,6 +6,7 @@
 #include "app/dataset_input.h"
 #include "base/format.h"
 #include "volume/bricked_volume.h"
+#include "volume/time_series.h"
 
 namespace vmdsm::app {
 
@@ -13,7 +14,42 @@ namespace {
 
 using base::formatBytes;
 
+// A time series (volume/time_series.h): its timesteps and each one's value range and file.
+int runSeriesInfo(const std::string& path, bool json) {
+    auto ts = volume::TimeSeries::open(path);
+    if (!ts) {
+        std::fprintf(stderr, "vmdsm info: error: %s\n", ts.message().c_str());
+        return 1;
+    }
+    if (json) {
+        std::printf("%s\n", ts->manifest().dump(2).c_str());
+        return 0;
+    }
+    const auto& h = ts->firstHeader();
+    std::printf("series       %s  (one bricked dataset per timestep)\n", path.c_str());
+    std::printf("timesteps    %s\n", ts->describeTimesteps().c_str());
+    std::printf("dims         %llu x %llu x %llu  (%s)\n", (unsigned long long)h.dims[0],
+                (unsigned long long)h.dims[1], (unsigned long long)h.dims[2],
+                std::string(volume::voxelTypeName(h.voxelType)).c_str());
+    std::printf("spacing      %g %g %g\n", h.spacing[0], h.spacing[1], h.spacing[2]);
+    std::printf("value range  [%g, %g] over every timestep\n", ts->valueMin(), ts->valueMax());
+    std::printf("bricking     levels %u/%u/%u, macrocells %u^3 cells, group %u^3, stored per "
+                "timestep in its file\n",
+                h.shape.n, h.shape.m, h.shape.o, h.macrocell.cellsPerMacrocell, h.macrocell.group);
+    uint64_t bytes = 0;
+    for (const auto& s : ts->steps()) bytes += s.fileBytes;
+    std::printf("files        %zu, %s in all\n", ts->size(), formatBytes(double(bytes), 2).c_str());
+    std::printf("  timestep  value range           file\n");
+    for (const auto& s : ts->steps()) {
+        char range[64];
+        std::snprintf(range, sizeof range, "[%g, %g]", s.valueMin, s.valueMax);
+        std::printf("  %8d  %-20s  %s\n", s.timestep, range, s.file.c_str());
+    }
+    return 0;
+}
+
 int runInfo(const std::string& path, bool json, double iso, bool haveIso) {
+    if (volume::TimeSeries::isSeries(path)) return runSeriesInfo(path, json);
     if (Status st = checkBrickedDataset(path); !st.ok()) {  // a scan to brick gets the hint
         std::fprintf(stderr, "vmdsm info: error: %s\n", st.message().c_str());
         return 1;
@@ -83,7 +119,9 @@ void addInfoCommand(CLI::App& app, int& exitCode) {
     cmd->footer(
         "Prints the dims, voxel type, spacing and value range, the level-3 bricks (count, size, "
         "padding), each macrocell level with its share of constant macrocells (and, with "
-        "--isovalue, of those an isosurface passes through), and the provenance. The file format "
+        "--isovalue, of those an isosurface passes through), and the provenance. For a time series "
+        "(the manifest vmdsm brick writes from several inputs) it lists the timesteps with each "
+        "one's value range and file (vmdsm info on a step's file shows that step). The file format "
         "is described in docs/formats.md. A file that is truncated, unfinished (a left-over "
         "*.tmp-* from an interrupted run) or foreign is refused with the reason; exit status 1.\n"
         "Examples:\n"

@@ -9,6 +9,7 @@
 #include <filesystem>
 
 #include "base/errno_text.h"
+#include "volume/time_series.h"
 #include "volume/volume_header.h"
 
 namespace vmdsm::app {
@@ -67,6 +68,9 @@ Status checkBrickedDataset(const std::string& path) {
     int err = 0;
     if (!readHead(path, head, err)) return fail(path, ": cannot open: ", base::errnoText(err));
     if (hasMagic(head)) return Status::Ok();
+    if (head.size() >= 8 && std::memcmp(head.data(), volume::kSeriesMagic, 8) == 0)
+        return fail(path, ": a time series (vmdsm info ", path, " lists its timesteps); give one "
+                    "timestep's file (NAME.tNNNN.vmdsm beside it)");
     const std::string stem = fs::path(path).stem().replace_extension().string();
     return fail(path, ": not a bricked dataset (no .vmdsm magic: an unfinished or foreign file); "
                 "run vmdsm brick first: vmdsm brick ",

@@ -1,0 +1,202 @@
+// `vmdsm brick` of a time series, run as a user would: a printf pattern with --timesteps, a list
+// and a glob make a manifest and one bricked file per timestep whose voxels and macrocells equal
+// those of each input bricked alone; `vmdsm info` lists the timesteps and value ranges. Bad
+// input (mismatched dims or types, a missing file in a pattern, an empty glob, a step that fails
+// while streaming) exits 1 with one error naming the file and the reason, and leaves nothing.
+#include <gtest/gtest.h>
+#include <zlib.h>
+
+#include <cstring>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "testutil/files.h"
+#include "testutil/programs.h"
+#include "volume/bricked_volume.h"
+#include "volume/time_series.h"
+
+namespace vmdsm::volume {
+namespace {
+
+namespace fs = std::filesystem;
+using namespace vmdsm::testutil;
+
+// A NRRD of X x Y x Z uint8 (or uint16 with `wide`) whose voxels depend on t.
+std::string nrrd(uint64_t X, uint64_t Y, uint64_t Z, int t, bool wide = false) {
+    std::string h = "NRRD0004\ntype: " + std::string(wide ? "uint16" : "uint8") +
+                    "\ndimension: 3\nsizes: " + std::to_string(X) + " " + std::to_string(Y) +
+                    " " + std::to_string(Z) + "\nencoding: raw\n" +
+                    (wide ? "endian: little\n" : "") + "\n";
+    for (uint64_t z = 0; z < Z; ++z)
+        for (uint64_t y = 0; y < Y; ++y)
+            for (uint64_t x = 0; x < X; ++x) {
+                const uint32_t v = uint32_t(x * 7 + y * 3 + z * (uint64_t(t) + 1) + uint64_t(t));
+                h += char(v & 0xff);
+                if (wide) h += char(v >> 8);
+            }
+    return h;
+}
+
+std::string quoted(const std::string& s) { return "'" + s + "'"; }
+
+// The voxels and macrocells of a bricked dataset file (everything but the header).
+std::string payload(const std::string& path) {
+    auto v = BrickedVolume::open(path);
+    EXPECT_TRUE(v.ok()) << v.message();
+    if (!v) return "";
+    const auto& h = v->header();
+    return readFile(path).substr(h.dataOffset);
+}
+
+TEST(BrickSeries, PatternMakesAManifestAndOneDatasetPerTimestep) {
+    TempDir dir;
+    for (int t : {0, 10, 20}) {
+        char name[32];
+        std::snprintf(name, sizeof name, "sim_%04d.nrrd", t);
+        writeFile(dir.file(name), nrrd(40, 33, 35, t));
+    }
+    RunResult r = runVmdsm("brick " + quoted(dir.file("sim_%04d.nrrd")) +
+                           " --timesteps 0:20:10 -o " + dir.file("sim.vmdsm"));
+    ASSERT_EQ(r.status, 0) << r.err;
+    EXPECT_NE(r.out.find("3 timesteps (0..20)"), std::string::npos) << r.out;
+    auto ts = TimeSeries::open(dir.file("sim.vmdsm"));
+    ASSERT_TRUE(ts.ok()) << ts.message();
+    ASSERT_EQ(ts->size(), 3u);
+    EXPECT_EQ(ts->steps()[1].timestep, 10);
+    EXPECT_EQ(ts->steps()[2].file, "sim.t0020.vmdsm");
+    EXPECT_EQ(ts->describeTimesteps(), "0..20 step 10 (3 timesteps)");
+    // Each step equals its input bricked alone, voxels and macrocells.
+    for (size_t i = 0; i < 3; ++i) {
+        const int t = ts->steps()[i].timestep;
+        char name[32];
+        std::snprintf(name, sizeof name, "sim_%04d.nrrd", t);
+        const std::string one = dir.file("one" + std::to_string(t) + ".vmdsm");
+        ASSERT_EQ(runVmdsm("brick " + dir.file(name) + " -o " + one + " -q").status, 0);
+        EXPECT_EQ(payload(ts->stepPath(i)), payload(one)) << "timestep " << t;
+        auto h = BrickedVolume::readHeader(ts->stepPath(i));
+        ASSERT_TRUE(h.ok());
+        EXPECT_EQ(ts->steps()[i].valueMin, h->valueMin);
+        EXPECT_EQ(ts->steps()[i].valueMax, h->valueMax);
+        EXPECT_EQ(h->provenance["series"]["timestep"], t);
+    }
+    // vmdsm info lists the timesteps with their value ranges; --json prints the manifest.
+    r = runVmdsm("info " + dir.file("sim.vmdsm"));
+    ASSERT_EQ(r.status, 0) << r.err;
+    EXPECT_NE(r.out.find("timesteps    0..20 step 10 (3 timesteps)"), std::string::npos) << r.out;
+    char row[128];
+    std::snprintf(row, sizeof row, "%8d  [%g, %g]", 10, ts->steps()[1].valueMin,
+                  ts->steps()[1].valueMax);
+    EXPECT_NE(r.out.find(row), std::string::npos) << r.out;
+    EXPECT_NE(r.out.find("sim.t0010.vmdsm"), std::string::npos) << r.out;
+    r = runVmdsm("info --json " + dir.file("sim.vmdsm"));
+    ASSERT_EQ(r.status, 0) << r.err;
+    EXPECT_NE(r.out.find("\"vmdsm-series\""), std::string::npos);
+    // A step's file is an ordinary dataset; the manifest is refused where one is needed.
+    EXPECT_EQ(runVmdsm("info " + dir.file("sim.t0010.vmdsm")).status, 0);
+}
+
+TEST(BrickSeries, ListAndGlobInNaturalOrderAndOneStepAtATimeGivesTheSameFiles) {
+    TempDir dir;
+    for (int i : {1, 2, 10}) writeFile(dir.file("f" + std::to_string(i) + ".nrrd"), nrrd(20, 18, 9, i));
+    RunResult r = runVmdsm("brick " + quoted(dir.file("f*.nrrd")) + " -o " + dir.file("g.vmdsm"));
+    ASSERT_EQ(r.status, 0) << r.err;
+    auto g = TimeSeries::open(dir.file("g.vmdsm"));
+    ASSERT_TRUE(g.ok()) << g.message();
+    ASSERT_EQ(g->size(), 3u);
+    // Natural order: f2 before f10; timesteps 0, 1, 2.
+    EXPECT_NE(g->steps()[1].source.find("f2.nrrd"), std::string::npos);
+    EXPECT_NE(g->steps()[2].source.find("f10.nrrd"), std::string::npos);
+    EXPECT_EQ(g->steps()[2].timestep, 2);
+    // A list with its own timesteps, bricked one step at a time (one thread).
+    r = runVmdsm("brick " + dir.file("f1.nrrd") + " " + dir.file("f2.nrrd") + " " +
+                 dir.file("f10.nrrd") + " --timesteps 5:7 --threads 1 -o " + dir.file("l.vmdsm"));
+    ASSERT_EQ(r.status, 0) << r.err;
+    EXPECT_NE(r.out.find("1 step at a time"), std::string::npos) << r.out;
+    auto l = TimeSeries::open(dir.file("l.vmdsm"));
+    ASSERT_TRUE(l.ok()) << l.message();
+    EXPECT_EQ(l->steps()[0].timestep, 5);
+    for (size_t i = 0; i < 3; ++i) EXPECT_EQ(payload(l->stepPath(i)), payload(g->stepPath(i)));
+}
+
+TEST(BrickSeries, BadInputFailsNamingTheFileAndLeavesNothing) {
+    TempDir dir;
+    writeFile(dir.file("a_0.nrrd"), nrrd(20, 18, 9, 0));
+    writeFile(dir.file("a_1.nrrd"), nrrd(20, 18, 8, 1));          // other dims
+    writeFile(dir.file("b_0.nrrd"), nrrd(20, 18, 9, 0));
+    writeFile(dir.file("b_1.nrrd"), nrrd(20, 18, 9, 1, true));    // other type
+    writeFile(dir.file("c_0.nrrd"), nrrd(20, 18, 9, 0));
+    writeFile(dir.file("c_2.nrrd"), nrrd(20, 18, 9, 2));          // c_1 missing
+    // A gzip step whose stream is cut off: found only while streaming, after others were written.
+    writeFile(dir.file("d_0.nrrd"), nrrd(20, 18, 9, 0));
+    writeFile(dir.file("d_1.nrrd"), nrrd(20, 18, 9, 1));
+    {
+        const std::string raw = nrrd(20, 18, 9, 2);
+        const std::string body = raw.substr(raw.find("\n\n") + 2);
+        uLongf n = compressBound(uLong(body.size()));
+        std::string z(n, '\0');
+        ASSERT_EQ(compress(reinterpret_cast<Bytef*>(z.data()), &n,
+                           reinterpret_cast<const Bytef*>(body.data()), uLong(body.size())), Z_OK);
+        z.resize(n / 2);
+        writeFile(dir.file("d_2.nrrd"), "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 20 18 9\n"
+                                        "encoding: gzip\n\n" + z);
+    }
+    fs::create_directory(dir.path() / "out");
+    // A manifest from an earlier run must survive a failed one untouched.
+    writeFile(dir.file("out/old.vmdsm"), "old");
+    const std::string out = " -o " + dir.file("out/old.vmdsm");
+    struct Case {
+        std::string args, expect[2];
+    } cases[] = {
+        {quoted(dir.file("a_%d.nrrd")) + " --timesteps 0:1" + out,
+         {"a_1.nrrd (timestep 1): 20 x 18 x 8 uint8, but ", "a_0.nrrd (timestep 0) is 20 x 18 x 9"}},
+        {dir.file("b_0.nrrd") + " " + dir.file("b_1.nrrd") + out,
+         {"b_1.nrrd (timestep 1): 20 x 18 x 9 uint16", "same dims and type"}},
+        {quoted(dir.file("c_%d.nrrd")) + " --timesteps 0:2" + out,
+         {"1 of 3 files do not exist", "c_1.nrrd (timestep 1)"}},
+        {quoted(dir.file("nothing_*.nrrd")) + out, {"nothing_*.nrrd' matches no file", ""}},
+        {dir.file("a_0.nrrd") + " " + dir.file("gone.nrrd") + out,
+         {"gone.nrrd: no such file (input 2 of 2)", ""}},
+        {quoted(dir.file("c_%d.nrrd")) + out, {"a printf pattern needs --timesteps", ""}},
+        {dir.file("a_0.nrrd") + " --timesteps 0:3" + out, {"--timesteps needs a printf pattern", ""}},
+        {quoted(dir.file("c_%d.nrrd")) + " --timesteps 2:0" + out, {"LAST is before FIRST", ""}},
+        {quoted(dir.file("d_%d.nrrd")) + " --timesteps 0:2 --threads 1" + out,
+         {"d_2.nrrd", ""}},
+    };
+    for (const Case& c : cases) {
+        const RunResult r = runVmdsm("brick " + c.args);
+        EXPECT_EQ(r.status, 1) << c.args << "\n" << r.err;
+        for (const std::string& e : c.expect)
+            EXPECT_NE(r.err.find(e), std::string::npos) << c.args << "\n" << r.err;
+        EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+        std::vector<std::string> left;
+        for (const auto& e : fs::directory_iterator(dir.path() / "out"))
+            left.push_back(e.path().filename().string());
+        EXPECT_EQ(left, std::vector<std::string>{"old.vmdsm"}) << c.args;
+        EXPECT_EQ(readFile(dir.file("out/old.vmdsm")), "old");
+    }
+}
+
+TEST(BrickSeries, AManifestWhoseStepWasReplacedOrRemovedIsRefused) {
+    TempDir dir;
+    for (int t : {0, 1}) writeFile(dir.file("s" + std::to_string(t) + ".nrrd"), nrrd(16, 16, 16, t));
+    ASSERT_EQ(runVmdsm("brick " + dir.file("s0.nrrd") + " " + dir.file("s1.nrrd") + " -o " +
+                       dir.file("s.vmdsm")).status, 0);
+    ASSERT_TRUE(TimeSeries::open(dir.file("s.vmdsm")).ok());
+    // Step 1 bricked again from another input: the manifest no longer describes it.
+    ASSERT_EQ(runVmdsm("brick " + dir.file("s0.nrrd") + " -o " + dir.file("s.t0001.vmdsm")).status, 0);
+    auto ts = TimeSeries::open(dir.file("s.vmdsm"));
+    ASSERT_FALSE(ts.ok());
+    EXPECT_NE(ts.message().find("s.t0001.vmdsm is not the file this series was written with"),
+              std::string::npos) << ts.message();
+    RunResult r = runVmdsm("info " + dir.file("s.vmdsm"));
+    EXPECT_EQ(r.status, 1);
+    fs::remove(dir.file("s.t0001.vmdsm"));
+    ts = TimeSeries::open(dir.file("s.vmdsm"));
+    ASSERT_FALSE(ts.ok());
+    EXPECT_NE(ts.message().find("timestep 1: "), std::string::npos) << ts.message();
+    EXPECT_NE(ts.message().find("cannot open"), std::string::npos) << ts.message();
+}
+
+}  // namespace
+}  // namespace vmdsm::volume
