@@ -75,6 +75,10 @@ struct RunOptions {
     // lost-worker tests' program (tests/cluster/dying_worker_node.cpp) makes a worker exit
     // abruptly there, as a crashed node would.
     std::function<void(int rank, uint64_t tilesRendered)> workerTick;
+    // The same kind of seam: a worker calls it on its main thread at the start of each timestep
+    // change, before it regenerates its bricks for `timestep`, holding no lock. The tests'
+    // program stops a worker there (SIGSTOP) or keeps it busy (a sleep).
+    std::function<void(int rank, int timestep)> workerTimestep;
 };
 
 struct RankMemory {

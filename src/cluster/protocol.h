@@ -21,9 +21,11 @@
 //                                  the voxels this worker owns (n MinMax pairs)
 //   kFullMc     rank 0 -> workers  the merged finest level (n MinMax pairs)
 //   kShutdown   rank 0 -> workers  the session is over: stop and exit 0.
-//   kAlive      worker -> rank 0   empty, about every 250 ms from the worker's main thread: it is
-//                                  not stopped (a worker waiting for a hung owner's bricks makes
-//                                  no progress either, but still says this; supervisor.h).
+//   kAlive      worker -> rank 0   empty, about every 250 ms from a thread of its own
+//                                  (heartbeat.h): it is not stopped (a worker waiting for a hung
+//                                  owner's bricks makes no progress either, and one regenerating
+//                                  its bricks in a timestep change is busy, but both still say
+//                                  this; supervisor.h, timestep_change.h).
 //   kWorkerLost rank 0 -> workers  u32 rank: the supervisor found that worker hung and gave up
 //                                  on it; drop the connection to it, so the DSM sees its owner
 //                                  gone and fills its bricks by fallback (supervisor.h).

@@ -24,6 +24,7 @@ Handlers SupervisorRun::handlers() {
     };
     h.alive = [this](const net::Message& m) {
         if (SupervisorCore* c = core_.load()) c->postAlive(m.peer);
+        if (TimestepChange* c = tsChange_.load()) c->onAlive(m.peer);
     };
     h.ready = [this](const net::Message& m) {
         std::lock_guard lk(mu_);
@@ -110,14 +111,17 @@ Result<RunSummary> SupervisorRun::run(const FrameCallback& onFrame) {
             return comm_.send(w, type, body);
         },
         [&](const std::string& line) { say(false, "vmdsm: %s\n", line); });
-    sup.onHung([&](int hung, const std::string& why) {
+    auto giveUp = [&](int hung, const std::string& why) {
         // Tell the others first (their DSMs stop asking it and fill its bricks by fallback),
-        // then give up our own connection, as if it had broken.
+        // then give up our own connection, as if it had broken (the peer-lost callback then
+        // tells the SupervisorCore and the TimestepChange).
         const uint32_t r = uint32_t(hung);
         const std::span<const std::byte> body(reinterpret_cast<const std::byte*>(&r), 4);
-        for (int w : sup.liveWorkers()) (void)comm_.send(w, msg::kWorkerLost, body);
+        for (int w : sup.liveWorkers())
+            if (w != hung) (void)comm_.send(w, msg::kWorkerLost, body);
         comm_.dropPeer(hung, why);
-    });
+    };
+    sup.onHung(giveUp);
     core_.store(&sup);
     {  // workers lost between ready and now
         std::lock_guard lk(mu_);
@@ -140,11 +144,22 @@ Result<RunSummary> SupervisorRun::run(const FrameCallback& onFrame) {
     };
     std::optional<TimestepChange> tsc;  // per-frame timesteps of a procedural volume
     if (procedural_ && o_.volume.gen) {
-        tsc.emplace(TimestepChange::Setup{*o_.volume.gen, v_.mc, o_.dsm, size_, o_.startTimeout,
-                                          [&](int w, net::MessageType t,
-                                              std::span<const std::byte> b) {
-                                              return comm_.send(w, t, b);
-                                          }});
+        TimestepChange::Setup ts;
+        ts.gen = *o_.volume.gen;
+        ts.mc = v_.mc;
+        ts.dsm = o_.dsm;
+        ts.size = size_;
+        ts.timeout = o_.startTimeout;
+        ts.send = [&](int w, net::MessageType t, std::span<const std::byte> b) {
+            return comm_.send(w, t, b);
+        };
+        ts.stallTimeout = o_.schedule.stallTimeout;
+        ts.onHung = [&](int hung, const std::string& why) {
+            say(false, "vmdsm: %s\n", "timestep change: lost worker rank " +
+                                          std::to_string(hung) + " (" + why + ")");
+            giveUp(hung, why);
+        };
+        tsc.emplace(std::move(ts));
         tsChange_.store(&*tsc);
         v_.switchTimestep = [&](int t) -> Status {
             auto level = tsc->run(t, sup.liveWorkers());

@@ -1,5 +1,6 @@
 #include "cluster/timestep_change.h"
 
+#include <algorithm>
 #include <cstring>
 
 #include "cluster/macrocell_exchange.h"
@@ -93,6 +94,11 @@ void TimestepChange::onLost(int peer) {
     cv_.notify_all();
 }
 
+void TimestepChange::onAlive(int peer) {
+    std::lock_guard lk(mu_);
+    lastAlive_[peer] = std::chrono::steady_clock::now();
+}
+
 Result<std::vector<volume::MinMax>> TimestepChange::levelOfRanks(int timestep,
                                                                   const std::set<int>& ranks) const {
     volume::GenSpec g = setup_.gen;
@@ -119,6 +125,8 @@ Result<std::vector<volume::MinMax>> TimestepChange::levelOfRanks(int timestep,
 Result<std::vector<volume::MinMax>> TimestepChange::run(int timestep,
                                                          const std::vector<int>& live) {
     if (live.empty()) return fail("timestep ", timestep, ": no live worker");
+    using Clock = std::chrono::steady_clock;
+    const Clock::time_point phaseStart = Clock::now();
     uint64_t phase;
     std::set<int> participants, gone;  // asked; lost before the phase
     {
@@ -146,9 +154,11 @@ Result<std::vector<volume::MinMax>> TimestepChange::run(int timestep,
     for (int w : participants)
         if (Status s = setup_.send(w, msg::kTimestep, ask); !s) onLost(w);
     // Waits until every one of `who` has `reached` (or is lost); errors and the timeout name
-    // the ranks.
+    // the ranks. One of them silent for the stall timeout is given up on (header), in slices
+    // so the check runs while the others are still busy.
     auto waitAll = [&](const std::set<int>& who, const std::set<int>& reached,
                        const char* what) -> Status {
+        const Clock::time_point deadline = phaseStart + setup_.timeout;
         std::unique_lock lk(mu_);
         auto left = [&] {
             std::string l;
@@ -157,13 +167,48 @@ Result<std::vector<volume::MinMax>> TimestepChange::run(int timestep,
                     l += (l.empty() ? "rank " : ", rank ") + std::to_string(w);
             return l;
         };
-        const bool ok = cv_.wait_for(lk, setup_.timeout,
-                                     [&] { return !errors_.empty() || left().empty(); });
-        if (!errors_.empty()) return fail("timestep ", timestep, ": ", errors_.front());
-        if (!ok)
-            return fail("timestep ", timestep, ": timed out after ", setup_.timeout.count(),
-                        " ms waiting for ", what, " of ", left());
-        return {};
+        for (;;) {
+            if (!errors_.empty()) return fail("timestep ", timestep, ": ", errors_.front());
+            if (left().empty()) return {};
+            const Clock::time_point now = Clock::now();
+            if (now >= deadline)
+                return fail("timestep ", timestep, ": timed out after ", setup_.timeout.count(),
+                            " ms waiting for ", what, " of ", left());
+            // The one silent longest among those still awaited; the phase's start is the
+            // earliest a heartbeat counts from (each phase gives everyone a fresh timeout).
+            int silent = -1;
+            Clock::time_point heard{};
+            for (int w : who) {
+                if (reached.count(w) || lost_.count(w)) continue;
+                auto it = lastAlive_.find(w);
+                const Clock::time_point t =
+                    it == lastAlive_.end() ? phaseStart : std::max(it->second, phaseStart);
+                if (now - t > setup_.stallTimeout && (silent < 0 || t < heard)) {
+                    silent = w;
+                    heard = t;
+                }
+            }
+            if (silent >= 0) {
+                const auto ms =
+                    std::chrono::duration_cast<std::chrono::milliseconds>(now - heard).count();
+                size_t liveLeft = 0;
+                for (int w : participants) liveLeft += !lost_.count(w);
+                if (liveLeft <= 1)
+                    return fail("timestep ", timestep, ": rank ", silent, ", the last worker, ",
+                                "has been silent for ", ms, " ms waiting for ", what);
+                lost_.insert(silent);
+                const std::string why = "silent for " + std::to_string(ms) +
+                                        " ms in the timestep change to " +
+                                        std::to_string(timestep) + " (hung, treated as lost)";
+                lk.unlock();
+                if (setup_.onHung) setup_.onHung(silent, why);
+                lk.lock();
+                continue;
+            }
+            const auto slice = std::min<Clock::duration>(std::chrono::milliseconds(200),
+                                                         deadline - now);
+            cv_.wait_for(lk, slice);
+        }
     };
     // 1. every live worker's partial level.
     VMDSM_TRY(waitAll(participants, sentMc_, "the new macrocells"));

@@ -37,11 +37,17 @@
 // Failures: a worker that answers with an error, or times out, fails the phase (and the run)
 // naming it; a worker lost before or during the phase is left out: the supervisor generates its
 // bricks to cover them in the merged level, and the others' DSMs fill them from their own
-// sources when they fault on them (fallbackToSource).
+// sources when they fault on them (fallbackToSource). A worker that is asked and stays silent
+// (no heartbeat, msg::kAlive, for `stallTimeout`: stopped, or its machine gone quiet) is hung:
+// it is treated as lost the same way and `onHung` tells the run (which drops its connection
+// and tells the others, as SupervisorCore's onHung does). A worker that is busy regenerating
+// still beats (heartbeat.h), however long that takes, and is waited for up to `timeout`. The
+// last worker left is never given up on: the phase fails naming it instead.
 // A dataset file has one timestep: replay() renders it and notes the request once instead.
 //
 // Threads: the on*() methods from the Communicator's loop thread (they never block); run() and
-// pending() from the owner's main thread.
+// pending() from the owner's main thread; `onHung` is called on run()'s thread, holding no lock
+// of this class (it may call onLost).
 #pragma once
 
 #include <chrono>
@@ -92,6 +98,8 @@ public:
         int size = 1;                  // ranks; workers are 1..size-1
         std::chrono::milliseconds timeout{120000};
         SendTo send;
+        std::chrono::milliseconds stallTimeout{60000};  // silent this long: hung (above)
+        std::function<void(int worker, const std::string& why)> onHung;  // may be empty
     };
     explicit TimestepChange(Setup s) : setup_(std::move(s)) {}
 
@@ -99,6 +107,7 @@ public:
     void onMc(const net::Message& m);
     void onDone(const net::Message& m);
     void onLost(int peer);
+    void onAlive(int peer);  // its heartbeat
 
     // One phase over the `live` workers (the others are lost). Returns the merged finest level
     // of `timestep`, which the caller turns into its grid. Between frames only.
@@ -118,6 +127,7 @@ private:
     std::vector<volume::MinMax> merged_;
     std::vector<std::string> errors_;
     std::set<int> lost_;
+    std::map<int, std::chrono::steady_clock::time_point> lastAlive_;  // per worker
 };
 
 // ---- a worker's side --------------------------------------------------------------------------

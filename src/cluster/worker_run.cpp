@@ -10,6 +10,7 @@
 #include <utility>
 
 #include "cluster/dsm_counters.h"
+#include "cluster/heartbeat.h"
 #include "cluster/macrocell_exchange.h"
 #include "cluster/run_log.h"
 #include "vmdsm/volume_store.h"
@@ -148,6 +149,7 @@ Result<RunSummary> WorkerRun::run() {
     TimestepFollower::Steps tsSteps;
     tsSteps.waitIdle = [&] { return (*wc)->waitIdle(o_.startTimeout); };
     tsSteps.regenerate = [&](int t) -> Result<std::vector<volume::MinMax>> {
+        if (o_.workerTimestep) o_.workerTimestep(rank_, t);
         auto src = reloadAtTimestep(*v_.source, t, storeRef);
         if (!src) return src.error();
         v_.source = std::move(*src);
@@ -162,21 +164,19 @@ Result<RunSummary> WorkerRun::run() {
     tsSteps.sendToSupervisor = [&](net::MessageType t, std::span<const std::byte> b) {
         return comm_.send(0, t, b);
     };
+    // The heartbeat beats from its own thread, so a worker whose main thread is busy in a
+    // timestep change (regenerating its bricks can take minutes) is not taken for a stopped one.
+    // Never waiting for queue space: a beat that does not fit is simply skipped.
+    Heartbeat heartbeat(std::chrono::milliseconds(250), [this] {
+        (void)comm_.send(0, msg::kAlive, net::Buffers(), std::chrono::milliseconds(0));
+    });
+    heartbeat.start();
     // Serve and render until the supervisor says stop (or is gone).
     std::string endReason, tsError;
     {
         std::unique_lock lk(mu_);
-        auto nextAlive = std::chrono::steady_clock::now();
         while (!shutdown_ && !supervisorLost_) {
             cv_.wait_for(lk, std::chrono::milliseconds(5));
-            if (auto now = std::chrono::steady_clock::now(); now >= nextAlive) {
-                // Not under mu_ (the loop thread's handlers take it), and never waiting for
-                // queue space: a heartbeat that does not fit is simply skipped.
-                nextAlive = now + std::chrono::milliseconds(250);
-                lk.unlock();
-                (void)comm_.send(0, msg::kAlive, net::Buffers(), std::chrono::milliseconds(0));
-                lk.lock();
-            }
             if (tsFollow_.pending()) {
                 lk.unlock();
                 Status ts = tsFollow_.run(tsSteps, o_.startTimeout);
@@ -192,6 +192,7 @@ Result<RunSummary> WorkerRun::run() {
         // seen means an orderly end, whatever the peer-lost callback said after it.
         if (supervisorLost_ && !shutdown_) endReason = supervisorReason_;
     }
+    heartbeat.stop();
     worker_.store(nullptr);
     (*wc)->stop();
     const std::string dsmSummary = storeRef.statsSummary();

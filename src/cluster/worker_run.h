@@ -9,8 +9,9 @@
 //
 // Threads: construct, handlers() and run() on the run's main thread; the handlers and
 // onPeerLost() run on the Communicator's loop thread and reach the main thread through mu_ and
-// the WorkerCore while it is live (atomic). The Communicator's loop thread must be stopped
-// before the object goes (run() stops it).
+// the WorkerCore while it is live (atomic). While serving, run() owns a Heartbeat (heartbeat.h)
+// whose thread sends msg::kAlive, stopped before the Communicator. The Communicator's loop
+// thread must be stopped before the object goes (run() stops it).
 #pragma once
 
 #include <atomic>

@@ -11,6 +11,8 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <chrono>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <future>
@@ -201,34 +203,57 @@ TEST_F(ClusterCommand, RenderOverMpirunEqualsTheOneProcessImage) {
 
 // ---- the timestep per frame --------------------------------------------------------------
 
-TEST_F(ClusterCommand, TimestepChangesMidSessionRenderEachFrameAsItsOwnVolume) {
-    const std::string camera =
-        R"("camera": {"eye": [150, -95, 110], "target": [31.5, 31.5, 31.5], "up": [0, 0, 1], "fovy": 38}, "isovalue": 120)";
-    {
-        std::ofstream s(dir_ / "steps.jsonl");
-        for (int t : {0, 270, 0}) s << "{" << camera << ", \"timestep\": " << t << "}\n";
-        std::ofstream(dir_ / "one.jsonl") << "{" << camera << "}\n";  // the run's --timestep
+// A session of three frames whose timestep changes every frame (steps.jsonl: 0, 270, 0) on a
+// procedural 64^3 RM volume, and its references: one process, one volume per timestep, no
+// switching involved (ref0, ref270).
+class TimestepSession : public ClusterCommand {
+protected:
+    void SetUp() override {
+        ClusterCommand::SetUp();
+        if (IsSkipped()) return;
+        const std::string camera =
+            R"("camera": {"eye": [150, -95, 110], "target": [31.5, 31.5, 31.5], "up": [0, 0, 1], "fovy": 38}, "isovalue": 120)";
+        {
+            std::ofstream s(dir_ / "steps.jsonl");
+            for (int t : {0, 270, 0}) s << "{" << camera << ", \"timestep\": " << t << "}\n";
+            std::ofstream(dir_ / "one.jsonl") << "{" << camera << "}\n";  // the run's --timestep
+        }
+        for (int t : {0, 270}) {
+            auto r = run(session("ref" + std::to_string(t), "one.jsonl",
+                                 {"--timestep", std::to_string(t), "--dsm", "replicated"}),
+                         "ref" + std::to_string(t));
+            ASSERT_EQ(r.status, 0) << r.output;
+        }
+        ref0 = image(dir_ / "ref0" / "frame_0000.exr");
+        ref270 = image(dir_ / "ref270" / "frame_0000.exr");
+        ASSERT_GT(lit(ref0), 100u);
+        ASSERT_GT(lit(ref270), 100u);
+        ASSERT_FALSE(ref0.data == ref270.data) << "timesteps 0 and 270 look the same";
     }
-    auto session = [&](const std::string& name, const std::string& file, std::vector<std::string> extra) {
+    std::vector<std::string> session(const std::string& name, const std::string& file,
+                                     std::vector<std::string> extra) {
         std::vector<std::string> a{exe_, "session", "--gen", "rm", "--cube", "64", "--session",
                                    (dir_ / file).string(), "--width", "64", "--height", "48",
                                    "--tile", "8", "--frame-format", "exr", "--quiet", "--frames",
                                    (dir_ / name).string(), "--csv", (dir_ / (name + ".csv")).string()};
         a.insert(a.end(), extra.begin(), extra.end());
         return a;
-    };
-    // References: one process, one volume per timestep, no switching involved.
-    for (int t : {0, 270}) {
-        auto r = run(session("ref" + std::to_string(t), "one.jsonl",
-                             {"--timestep", std::to_string(t), "--dsm", "replicated"}),
-                     "ref" + std::to_string(t));
-        ASSERT_EQ(r.status, 0) << r.output;
     }
-    const auto ref0 = image(dir_ / "ref0" / "frame_0000.exr");
-    const auto ref270 = image(dir_ / "ref270" / "frame_0000.exr");
-    ASSERT_GT(lit(ref0), 100u);
-    ASSERT_GT(lit(ref270), 100u);
-    ASSERT_FALSE(ref0.data == ref270.data) << "timesteps 0 and 270 look the same";
+    // Every frame of run `name` is the one-process image of its timestep.
+    void expectEveryFrameOfItsTimestep(const std::string& name) {
+        const std::vector<const vmdsm::render::Image*> want{&ref0, &ref270, &ref0};
+        for (int i = 0; i < 3; ++i) {
+            char f[32];
+            std::snprintf(f, sizeof f, "frame_%04d.exr", i);
+            ASSERT_TRUE(fs::exists(dir_ / name / f)) << name << ": frame " << i << " not written";
+            EXPECT_TRUE(image(dir_ / name / f).data == want[size_t(i)]->data)
+                << name << " frame " << i << " is not the one-process image of its timestep";
+        }
+    }
+    vmdsm::render::Image ref0, ref270;
+};
+
+TEST_F(TimestepSession, TimestepChangesMidSessionRenderEachFrameAsItsOwnVolume) {
     struct Config {
         std::string name;
         int nodes;
@@ -255,13 +280,7 @@ TEST_F(ClusterCommand, TimestepChangesMidSessionRenderEachFrameAsItsOwnVolume) {
         if (c.name == "killed") {
             EXPECT_NE(r.output.find("lost worker rank 2"), std::string::npos) << r.output;
         }
-        const std::vector<const vmdsm::render::Image*> want{&ref0, &ref270, &ref0};
-        for (int i = 0; i < 3; ++i) {
-            char f[32];
-            std::snprintf(f, sizeof f, "frame_%04d.exr", i);
-            EXPECT_TRUE(image(dir_ / c.name / f).data == want[size_t(i)]->data)
-                << c.name << " frame " << i << " is not the one-process image of its timestep";
-        }
+        expectEveryFrameOfItsTimestep(c.name);
         // The CSV's timestep column follows the frames.
         std::istringstream csv(readFile(dir_ / (c.name + ".csv")));
         std::string line;
@@ -300,6 +319,53 @@ TEST_F(ClusterCommand, TimestepChangesMidSessionRenderEachFrameAsItsOwnVolume) {
             previous = t;
         }
     }
+}
+
+// docs/reliability.md "A hung worker": a worker that stops (SIGSTOP) inside a timestep change
+// is treated as lost after --stall-timeout, as one hung in a frame is: the supervisor covers its
+// bricks' macrocells, the others drop it and regenerate its bricks, and under --keep-going the
+// session goes on with every later frame written. Before, the phase waited --start-timeout and
+// failed the run.
+TEST_F(TimestepSession, AWorkerHungInATimestepChangeIsTreatedAsLostAndTheSessionGoesOn) {
+    const auto t0 = std::chrono::steady_clock::now();
+    auto r = run(launch(4,
+                        session("hung", "steps.jsonl",
+                                {"--dsm", "page", "--cache-bytes", "64k", "--timestep", "200",
+                                 "--test-die-rank", "2", "--test-hang-in-timestep",
+                                 "--stall-timeout", "2", "--start-timeout", "40",
+                                 "--fetch-timeout-ms", "30000"}),
+                        true, VMDSM_DYING_WORKER_NODE_PATH),
+                 "hung");
+    const auto took = std::chrono::steady_clock::now() - t0;
+    ASSERT_EQ(r.status, 0) << r.output;
+    EXPECT_NE(r.output.find("hanging in the change to timestep 0"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("timestep change: lost worker rank 2"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("hung, treated as lost"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("dropping the connection to it"), std::string::npos) << r.output;
+    // Only rank 2 was given up on, not the others waiting with it.
+    EXPECT_EQ(r.output.find("lost worker rank 1"), std::string::npos) << r.output;
+    EXPECT_EQ(r.output.find("lost worker rank 3"), std::string::npos) << r.output;
+    // Neither the 40 s start timeout nor a 30 s fetch timeout was waited out.
+    EXPECT_LT(took, std::chrono::seconds(30)) << r.output;
+    expectEveryFrameOfItsTimestep("hung");
+}
+
+// The other side: a worker whose main thread is busy in a timestep change for longer than the
+// stall timeout (regenerating is slow) still beats from its heartbeat thread and is waited for,
+// not given up on.
+TEST_F(TimestepSession, AWorkerBusyInASlowTimestepChangeIsNotTakenForHung) {
+    auto r = run(launch(3,
+                        session("slow", "steps.jsonl",
+                                {"--dsm", "page", "--cache-bytes", "64k", "--timestep", "200",
+                                 "--test-die-rank", "2", "--test-slow-timestep-ms", "2500",
+                                 "--stall-timeout", "1"}),
+                        false, VMDSM_DYING_WORKER_NODE_PATH),
+                 "slow");
+    ASSERT_EQ(r.status, 0) << r.output;
+    EXPECT_NE(r.output.find("busy for 2500 ms in the change to timestep 0"), std::string::npos)
+        << r.output;
+    EXPECT_EQ(r.output.find("lost worker"), std::string::npos) << r.output;
+    expectEveryFrameOfItsTimestep("slow");
 }
 
 TEST_F(ClusterCommand, ADatasetFileKeepsItsOneTimestepAndSaysSo) {
