@@ -3,6 +3,7 @@
 #include <cmath>
 
 #include "app/cluster_bootstrap.h"
+#include "app/dataset_input.h"
 #include "app/deprecated_alias.h"
 #include "app/dsm_cli.h"
 #include "app/net_options.h"
@@ -14,7 +15,10 @@ namespace vmdsm::app {
 
 void addClusterRunOptions(CLI::App* cmd, ClusterCliArgs& a) {
     const char* vg = "Volume";
-    cmd->add_option("--dataset", a.volume, "Bricked dataset (.vmdsm) to render")->group(vg);
+    cmd->add_option("--dataset", a.volume,
+                    "Bricked dataset (.vmdsm) to render, or a time series (the manifest vmdsm "
+                    "brick writes from several inputs; frames switch its timesteps)")
+        ->group(vg);
     deprecateAlias(cmd->add_option("--volume", a.volume), cmd->get_name(), "--dataset");
     cmd->add_option("--gen", a.gen,
                     "Procedural volume instead of a file: rm | sphere | torus | marschner-lobb; "
@@ -22,7 +26,9 @@ void addClusterRunOptions(CLI::App* cmd, ClusterCliArgs& a) {
         ->group(vg);
     cmd->add_option("--dims", a.dims, "--gen: dimensions X Y Z")->expected(3)->group(vg);
     cmd->add_option("--cube", a.cube, "--gen: a cube of N^3 voxels (default 256)")->group(vg);
-    cmd->add_option("--timestep", a.timestep, "--gen rm: time step 0..270")
+    cmd->add_option("--timestep", a.timestep,
+                    "--gen rm: time step 0..270; a time series: the timestep to start from (its "
+                    "last step at or before this)")
         ->capture_default_str()
         ->group(vg);
     cmd->add_option("--seed", a.seed, "--gen rm: noise seed")->group(vg);
@@ -147,8 +153,10 @@ Result<cluster::RunOptions> makeRunOptions(const ClusterCliArgs& a, render::Scen
         o.volume.gen = g;
     } else if (!a.volume.empty()) {
         o.volume.file = a.volume;
+        o.volume.timestep = a.timestep;
     } else if (haveScene) {
         o.volume.file = scene.dataset;
+        o.volume.timestep = a.timestep;
     } else {
         return fail("no volume: give --dataset FILE, --gen KIND or --scene FILE");
     }
@@ -165,7 +173,9 @@ Result<cluster::RunOptions> makeRunOptions(const ClusterCliArgs& a, render::Scen
             hdr.valueMin = 0;
             hdr.valueMax = 255;
         } else {
-            auto h = volume::BrickedVolume::readHeader(o.volume.file);
+            auto file = datasetFileFor(o.volume.file, o.volume.timestep);  // a series: a step
+            if (!file) return file.error();
+            auto h = volume::BrickedVolume::readHeader(*file);
             if (!h) return h.error();
             hdr = *h;
         }

@@ -291,6 +291,7 @@ int runRender(const RenderOptions& o) {
         switch (classifyInput(o.input)) {
             case InputKind::kScene: scenePath = o.input; break;
             case InputKind::kDataset:
+            case InputKind::kSeries:
                 if (!o.dataset.empty())
                     return error("two datasets: " + o.input + " and --dataset " + o.dataset);
                 dataset = o.input;
@@ -328,6 +329,15 @@ int runRender(const RenderOptions& o) {
         return sceneError("dataset: missing (give \"dataset\" in the scene or --dataset)");
     if (!fs::exists(scene.dataset))
         return sceneError("dataset: " + scene.dataset + ": no such file");
+    // A time series renders one step's file here (--timestep: the last step at or before it);
+    // over a cluster the workers open the series and start from that step.
+    std::string seriesPath;
+    if (classifyInput(scene.dataset) == InputKind::kSeries) {
+        auto step = datasetFileFor(scene.dataset, o.cluster.timestep);
+        if (!step) return sceneError("dataset: " + step.message());
+        seriesPath = scene.dataset;
+        scene.dataset = *step;
+    }
     if (Status st = checkBrickedDataset(scene.dataset); !st.ok())
         return sceneError("dataset: " + st.message());
 
@@ -348,6 +358,7 @@ int runRender(const RenderOptions& o) {
         if (!cluster) return error(cluster.message());
         if (cluster->size > 1) {
             vol.reset();
+            if (!seriesPath.empty()) scene.dataset = seriesPath;
             return runRenderOnCluster(o, std::move(scene));
         }
     }
@@ -467,6 +478,9 @@ void addRenderCommand(CLI::App& app, int& exitCode) {
                     "brick makes one)");
     cmd->add_option("-o,--output", o->output, "Output image (.png, or .exr)")->required();
     cmd->add_option("--dataset", o->dataset, "Bricked dataset (overrides the scene's)");
+    cmd->add_option("--timestep", o->cluster.timestep,
+                    "A time series (the manifest vmdsm brick writes from several inputs): the "
+                    "timestep to render, its last step at or before this (default 270)");
     auto* image = "Image";
     cmd->add_option("--width", o->width, "Image width in pixels (default 512)")
         ->check(CLI::Range(1, 65536))->group(image);

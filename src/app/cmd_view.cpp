@@ -275,7 +275,8 @@ int runView(const ViewArgs& a) {
         std::fprintf(stderr, "vmdsm view: error: give a DATASET file or --gen KIND\n");
         return 1;
     }
-    if (!a.dataset.empty()) {  // a scan to brick gets the hint, before any server starts
+    const bool series = !a.dataset.empty() && classifyInput(a.dataset) == InputKind::kSeries;
+    if (!a.dataset.empty() && !series) {  // a scan to brick gets the hint, before any server starts
         if (Status st = checkBrickedDataset(a.dataset); !st.ok()) {
             std::fprintf(stderr, "vmdsm view: error: %s\n", st.message().c_str());
             return 1;
@@ -314,7 +315,8 @@ int runView(const ViewArgs& a) {
         if (*r == 128 + SIGINT || *r == 128 + SIGTERM || *r == 128 + SIGHUP) return 0;
         return *r;
     }
-    if (!a.cluster.gen.empty()) return runClusterView(a, *cfg);
+    // A procedural volume or a time series switches timesteps: through the frame loop.
+    if (!a.cluster.gen.empty() || series) return runClusterView(a, *cfg);
     const unsigned threads = a.threads ? a.threads : std::max(1u, std::thread::hardware_concurrency());
     // Single node, whole volume local.
     auto src = viewer::TileRendererSource::open(a.dataset, threads);
@@ -337,7 +339,8 @@ void addViewCommand(CLI::App& app, int& exitCode) {
                 "camera, isovalue, effects and statistics (docs/viewer.md)");
     auto a = std::make_shared<ViewArgs>();
     cmd->add_option("DATASET,--dataset", a->dataset,
-                    "Bricked dataset file (.vmdsm); or give --gen KIND");
+                    "Bricked dataset file (.vmdsm) or a time series (its manifest: the timestep "
+                    "slider switches steps); or give --gen KIND");
     cmd->add_option("--bind", a->bind, "IP address to listen on (loopback unless you mean otherwise)")
         ->capture_default_str();
     cmd->add_option("--port", a->port, "TCP port; 0 picks a free one (printed)")

@@ -51,6 +51,8 @@ InputKind classifyInput(const std::string& path) {
         return fs::path(path).extension() == ".json" ? InputKind::kScene : InputKind::kMissing;
     }
     if (hasMagic(head)) return InputKind::kDataset;
+    if (head.size() >= 8 && std::memcmp(head.data(), volume::kSeriesMagic, 8) == 0)
+        return InputKind::kSeries;
     if (fs::path(path).extension() == ".json") return InputKind::kScene;
     for (char c : head) {
         if (std::isspace(static_cast<unsigned char>(c))) continue;
@@ -75,6 +77,13 @@ Status checkBrickedDataset(const std::string& path) {
     return fail(path, ": not a bricked dataset (no .vmdsm magic: an unfinished or foreign file); "
                 "run vmdsm brick first: vmdsm brick ",
                 path, " -o ", stem.empty() ? "data" : stem, ".vmdsm (docs/bricking.md)");
+}
+
+Result<std::string> datasetFileFor(const std::string& path, int timestep) {
+    if (!volume::TimeSeries::isSeries(path)) return path;
+    auto ts = volume::TimeSeries::open(path);
+    if (!ts) return ts.error();
+    return ts->stepPath(ts->stepAtOrBefore(timestep));
 }
 
 }  // namespace vmdsm::app

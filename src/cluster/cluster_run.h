@@ -43,8 +43,11 @@
 namespace vmdsm::cluster {
 
 struct VolumeSource {
-    std::string file;                    // a bricked dataset (.vmdsm), or
+    std::string file;                    // a bricked dataset (.vmdsm) or a time series, or
     std::optional<volume::GenSpec> gen;  // a procedural volume
+    // A time series (volume/time_series.h): the timestep to start from (its last step at or
+    // before this, else its first).
+    int timestep = volume::kMaxTimestep;
     std::string describe() const;
 };
 

@@ -96,14 +96,15 @@ Result<RunSummary> frameLoop(const RunOptions& o, const OpenedVolume& v, int wor
     SessionVolume& sv = fv.volume;
     sv.dims = v.layout().dims();
     sv.spacing = v.spacing;
-    sv.valueMin = v.valueMin;
-    sv.valueMax = v.valueMax;
+    sv.valueMin = v.series ? v.series->valueMin() : v.valueMin;  // a series: every step's range
+    sv.valueMax = v.series ? v.series->valueMax() : v.valueMax;
     sv.isovalue = v.defaultIso;
     sv.timestep = v.timestep;
     fv.voxelType = std::string(volume::voxelTypeName(v.layout().voxelType()));
     fv.workers = workers;
     fv.dsm = o.dsm.describe();
-    if (v.switchTimestep) fv.timesteps = volume::kMaxTimestep + 1;
+    if (v.switchTimestep)
+        fv.timesteps = v.series ? v.series->steps().back().timestep + 1 : volume::kMaxTimestep + 1;
     const int runTimestep = v.timestep;  // a frame that gives none (SessionFrame::timestep < 0)
     // The frames: the interactive feed if there is one, else the session.
     std::unique_ptr<SessionFeed> sessionFeed;
@@ -142,11 +143,15 @@ Result<RunSummary> frameLoop(const RunOptions& o, const OpenedVolume& v, int wor
         double timestepSeconds = 0;  // the CSV's timestep_s
         if (wantTimestep != v.timestep && v.switchTimestep) {  // a phase between two frames
             const auto t0 = std::chrono::steady_clock::now();
+            const int before = v.timestep;
             if (Status ts = v.switchTimestep(wantTimestep); !ts)
                 return failed(fail("frame ", sf.index, ": ", ts.message()));
-            view = viewOf(v);
-            timestepSeconds =
-                std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+            // A time series shows its step at or before the timestep: maybe no change at all.
+            if (v.timestep != before) {
+                view = viewOf(v);
+                timestepSeconds =
+                    std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+            }
         } else if (wantTimestep != v.timestep && !warnedTimestep) {
             say(o.quiet, "vmdsm: %s\n",
                 "note: the session asks for timestep " + std::to_string(wantTimestep) +

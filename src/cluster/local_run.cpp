@@ -70,6 +70,14 @@ Result<RunSummary> runLocal(const RunOptions& o, OpenedVolume& v, const FrameCal
                     v.timestep = t;
                     return finishGrid(v, ownedFinestLevel(v.layout(), v.mc, **store, 0));
                 };
+            else if (v.series)
+                v.switchTimestep = [&](int t) -> Status {
+                    const volume::TimeSeries& ts = *v.series;
+                    if (ts.steps()[ts.stepAtOrBefore(t)].timestep == v.timestep) return {};
+                    auto step = loadSeriesStep(v, t);
+                    if (!step) return step.error();
+                    return installSeriesStep(v, std::move(*step), store->get());
+                };
             out = frameLoop(o, v, 0, one, onFrame);
             if (out) out->memory = {RankMemory{0, "renders", processMemory()}};
         });

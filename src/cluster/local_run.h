@@ -13,7 +13,8 @@
 
 namespace vmdsm::cluster {
 
-// `v` gets its grid (procedural: from the bricks) and, for a procedural volume, switchTimestep.
+// `v` gets its grid (procedural: from the bricks) and, for a procedural volume or a time series,
+// switchTimestep.
 Result<RunSummary> runLocal(const RunOptions& o, OpenedVolume& v, const FrameCallback& onFrame);
 
 }  // namespace vmdsm::cluster

@@ -23,6 +23,23 @@ Result<OpenedVolume> openVolume(const VolumeSource& v) {
         return o;
     }
     if (v.file.empty()) return fail("volume: give a dataset file or a procedural volume (--gen)");
+    if (volume::TimeSeries::isSeries(v.file)) {
+        auto ts = volume::TimeSeries::open(v.file);
+        if (!ts) return ts.error();
+        o.series = std::make_shared<const volume::TimeSeries>(std::move(*ts));
+        const volume::VolumeHeader& h = o.series->firstHeader();
+        auto layout = h.layout();
+        if (!layout) return fail(v.file, ": ", layout.message());
+        o.layoutOpt = *layout;
+        o.spacing = h.spacing;
+        o.mc = h.macrocell;
+        auto step = loadSeriesStep(o, v.timestep);
+        if (!step) return step.error();
+        VMDSM_TRY(installSeriesStep(o, std::move(*step), nullptr));
+        // One default isovalue for every step (the series' whole range), so a session keeps it.
+        o.defaultIso = 0.5 * (o.series->valueMin() + o.series->valueMax());
+        return o;
+    }
     auto bv = volume::BrickedVolume::open(v.file);
     if (!bv) return bv.error();
     o.layoutOpt = bv->layout();
@@ -36,6 +53,39 @@ Result<OpenedVolume> openVolume(const VolumeSource& v) {
     if (!src) return src.error();
     o.source = std::move(*src);
     return o;
+}
+
+Result<SeriesStepData> loadSeriesStep(const OpenedVolume& v, int timestep) {
+    if (!v.series) return fail("timestep ", timestep, ": the volume is not a time series");
+    const size_t i = v.series->stepAtOrBefore(timestep);
+    const std::string file = v.series->stepPath(i);
+    auto bv = volume::BrickedVolume::open(file);
+    if (!bv) return fail(v.series->path(), ": timestep ", v.series->steps()[i].timestep, ": ",
+                         bv.message());
+    if (bv->layout().dims() != v.layout().dims() ||
+        bv->layout().voxelType() != v.layout().voxelType() ||
+        bv->layout().bytesPerBrick() != v.layout().bytesPerBrick() || !(bv->header().macrocell == v.mc))
+        return fail(file, ": another layout than the series' first step");
+    auto src = dsm::FileBrickSource::open(file);
+    if (!src) return src.error();
+    SeriesStepData d;
+    d.timestep = v.series->steps()[i].timestep;
+    d.source = std::move(*src);
+    d.header = bv->header();
+    d.grid = bv->macrocells();
+    return d;
+}
+
+Status installSeriesStep(OpenedVolume& v, SeriesStepData step, dsm::VolumeStore* store) {
+    if (store)
+        if (Status s = store->reload(*step.source); !s)
+            return fail("timestep ", step.timestep, ": ", s.message());
+    v.source = std::move(step.source);
+    v.grid = std::move(step.grid);
+    v.valueMin = step.header.valueMin;
+    v.valueMax = step.header.valueMax;
+    v.timestep = step.timestep;
+    return {};
 }
 
 render::VolumeView viewOf(const OpenedVolume& v) {

@@ -142,10 +142,10 @@ Result<RunSummary> SupervisorRun::run(const FrameCallback& onFrame) {
         }
         return out;
     };
-    std::optional<TimestepChange> tsc;  // per-frame timesteps of a procedural volume
-    if (procedural_ && o_.volume.gen) {
+    std::optional<TimestepChange> tsc;  // per-frame timesteps of a procedural volume or series
+    if ((procedural_ && o_.volume.gen) || v_.series) {
         TimestepChange::Setup ts;
-        ts.gen = *o_.volume.gen;
+        if (!v_.series) ts.gen = *o_.volume.gen;
         ts.mc = v_.mc;
         ts.dsm = o_.dsm;
         ts.size = size_;
@@ -161,7 +161,19 @@ Result<RunSummary> SupervisorRun::run(const FrameCallback& onFrame) {
         };
         tsc.emplace(std::move(ts));
         tsChange_.store(&*tsc);
-        v_.switchTimestep = [&](int t) -> Status {
+        if (v_.series)
+            v_.switchTimestep = [&](int t) -> Status {
+                // The step's file opened here first: a bad one fails before any worker reloads.
+                const volume::TimeSeries& series = *v_.series;
+                if (series.steps()[series.stepAtOrBefore(t)].timestep == v_.timestep)
+                    return {};  // t shows the step already shown
+                auto step = loadSeriesStep(v_, t);
+                if (!step) return step.error();
+                auto level = tsc->run(step->timestep, sup.liveWorkers());
+                if (!level) return level.error();
+                return installSeriesStep(v_, std::move(*step), nullptr);
+            };
+        else v_.switchTimestep = [&](int t) -> Status {
             auto level = tsc->run(t, sup.liveWorkers());
             if (!level) return level.error();
             v_.timestep = t;

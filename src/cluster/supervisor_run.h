@@ -2,8 +2,9 @@
 // it gives the message handlers and the peer-lost callback; after the join, run() waits for the
 // start-up (procedural volumes: merges the workers' partial macrocell levels and sends the full
 // level back; then every worker ready), drives the frame loop (frame_loop.h) through a
-// SupervisorCore (supervisor.h) and, for a procedural volume, the timestep changes between
-// frames (TimestepChange); then tells the live workers to shut down and stops the Communicator.
+// SupervisorCore (supervisor.h) and, for a procedural volume or a time series, the timestep
+// changes between frames (TimestepChange); then tells the live workers to shut down and stops
+// the Communicator.
 //
 // Threads: construct, handlers() and run() on the run's main thread; the handlers and
 // onPeerLost() run on the Communicator's loop thread, and reach the main thread through the

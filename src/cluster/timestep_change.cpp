@@ -101,7 +101,8 @@ void TimestepChange::onAlive(int peer) {
 
 Result<std::vector<volume::MinMax>> TimestepChange::levelOfRanks(int timestep,
                                                                   const std::set<int>& ranks) const {
-    volume::GenSpec g = setup_.gen;
+    if (!setup_.gen) return std::vector<volume::MinMax>{};  // a series: grids from the files
+    volume::GenSpec g = *setup_.gen;
     g.timestep = timestep;
     // Replicated: every worker's level covers the whole volume, nothing to add.
     if (setup_.dsm.mode == dsm::DsmMode::kReplicated || ranks.empty())

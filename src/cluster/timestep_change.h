@@ -1,6 +1,15 @@
 // The timestep-change phase: a session whose next frame asks for another timestep of a
-// procedural volume (--gen rm) switches the whole cluster to it between two frames (camera,
-// isovalue and timestep may change per frame).
+// procedural volume (--gen rm) or of a time series (one bricked file per step,
+// volume/time_series.h) switches the whole cluster to it between two frames (camera, isovalue
+// and timestep may change per frame).
+//
+// A time series runs the same phase, with each worker's "regenerate" replaced by: open the new
+// step's file, VolumeStore::reload from it (each owner then serves its bricks of the new step
+// from that file), and take the step's macrocells from the file (installSeriesStep,
+// opened_volume.h); its partial level is then empty (0 macrocells), as is the merged one the
+// supervisor sends back, and every rank's grid is the one stored in the step's file. Nothing
+// is re-scanned, and no brick is generated for lost workers (the others' DSMs fill their bricks
+// from the step's file, fallbackToSource).
 //
 //   supervisor (TimestepChange::run)           each live worker (TimestepFollower::run)
 //   ---------------------------------          ----------------------------------------
@@ -92,7 +101,7 @@ Result<std::unique_ptr<dsm::BrickSource>> reloadAtTimestep(const dsm::BrickSourc
 class TimestepChange {
 public:
     struct Setup {
-        volume::GenSpec gen;           // the run's procedural volume
+        std::optional<volume::GenSpec> gen;  // the run's procedural volume; none: a series
         volume::MacrocellParams mc{};  // the grid's parameters
         dsm::DsmOptions dsm;           // mode and ownership (a lost worker's bricks)
         int size = 1;                  // ranks; workers are 1..size-1

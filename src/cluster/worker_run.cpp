@@ -150,6 +150,12 @@ Result<RunSummary> WorkerRun::run() {
     tsSteps.waitIdle = [&] { return (*wc)->waitIdle(o_.startTimeout); };
     tsSteps.regenerate = [&](int t) -> Result<std::vector<volume::MinMax>> {
         if (o_.workerTimestep) o_.workerTimestep(rank_, t);
+        if (v_.series) {  // the step's file: its bricks and its stored macrocells
+            auto step = loadSeriesStep(v_, t);
+            if (!step) return step.error();
+            VMDSM_TRY(installSeriesStep(v_, std::move(*step), &storeRef));
+            return std::vector<volume::MinMax>{};
+        }
         auto src = reloadAtTimestep(*v_.source, t, storeRef);
         if (!src) return src.error();
         v_.source = std::move(*src);
@@ -157,7 +163,7 @@ Result<RunSummary> WorkerRun::run() {
         return ownedFinestLevel(v_.layout(), v_.mc, storeRef, rank_);
     };
     tsSteps.install = [&](std::vector<volume::MinMax> level) -> Status {
-        VMDSM_TRY(finishGrid(v_, std::move(level)));
+        if (!v_.series) VMDSM_TRY(finishGrid(v_, std::move(level)));
         (*wc)->setView(viewOf(v_));
         return {};
     };

@@ -7,6 +7,7 @@
 #include "viewer/tile_renderer_source.h"
 #include "volume/bricked_volume.h"
 #include "volume/procedural.h"
+#include "volume/time_series.h"
 
 namespace vmdsm::viewer {
 
@@ -67,7 +68,13 @@ Result<std::unique_ptr<ClusterFrameSource>> ClusterFrameSource::create(
         s->histogram_ = computeHistogram(**pv, v.valueMin, v.valueMax);
     } else {
         info.name = std::filesystem::path(volume.file).filename().string();
-        auto bv = volume::BrickedVolume::open(volume.file);
+        std::string file = volume.file;  // a time series: the step it starts from
+        if (volume::TimeSeries::isSeries(file)) {
+            auto ts = volume::TimeSeries::open(file);
+            if (!ts) return ts.error();
+            file = ts->stepPath(ts->stepAtOrBefore(volume.timestep));
+        }
+        auto bv = volume::BrickedVolume::open(file);
         if (!bv) return bv.error();
         s->histogram_ = viewer::computeHistogram(*bv);
     }

@@ -36,24 +36,26 @@ Result<std::unique_ptr<ReplicatedStore>> ReplicatedStore::create(const BrickSour
 }
 
 Status ReplicatedStore::mapOrFill(const BrickSource& source, unsigned fillThreads) {
+    // A reload keeps data()'s address: render threads hold pointers into it (volume::
+    // PointerAccess), so a new mapping replaces the old one in place (MAP_FIXED).
+    const int fixed = data_ ? MAP_FIXED : 0;
     if (const auto ext = source.fileExtent()) {
         // MAP_SHARED, read-only: the page cache's pages themselves, one copy per machine.
-        void* p = ::mmap(nullptr, bytes_, PROT_READ, MAP_SHARED, ext->fd, off_t(ext->offset));
+        void* p = ::mmap(data_, bytes_, PROT_READ, MAP_SHARED | fixed, ext->fd, off_t(ext->offset));
         if (p != MAP_FAILED) {
-            unmap();
             data_ = static_cast<uint8_t*>(p);
             fileMapped_ = true;
             return {};
         }
         // A file system that cannot map: fill a copy instead, as for a generator.
     }
-    if (fileMapped_) unmap();
-    if (!data_) {
-        void* p = ::mmap(nullptr, bytes_, PROT_READ | PROT_WRITE,
-                         MAP_PRIVATE | MAP_ANONYMOUS | MAP_NORESERVE, -1, 0);
+    if (!data_ || fileMapped_) {
+        void* p = ::mmap(data_, bytes_, PROT_READ | PROT_WRITE,
+                         MAP_PRIVATE | MAP_ANONYMOUS | MAP_NORESERVE | fixed, -1, 0);
         if (p == MAP_FAILED)
             return fail("replicated store: mapping ", bytes_, " bytes: ", std::strerror(errno));
         data_ = static_cast<uint8_t*>(p);
+        fileMapped_ = false;
     } else if (::mprotect(data_, bytes_, PROT_READ | PROT_WRITE) != 0) {
         return fail("replicated store: mprotect: ", std::strerror(errno));
     }

@@ -204,6 +204,13 @@ std::optional<size_t> TimeSeries::indexOf(int timestep) const {
     return std::nullopt;
 }
 
+size_t TimeSeries::stepAtOrBefore(int timestep) const {
+    size_t best = 0;
+    for (size_t i = 0; i < steps_.size(); ++i)
+        if (steps_[i].timestep <= timestep) best = i;
+    return best;
+}
+
 std::string TimeSeries::describeTimesteps() const {
     const size_t n = steps_.size();
     std::string out;

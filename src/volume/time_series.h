@@ -64,6 +64,9 @@ public:
     // The file of step i, resolved against the manifest's directory.
     std::string stepPath(size_t i) const;
     std::optional<size_t> indexOf(int timestep) const;
+    // The step shown for `timestep`: the last one at or before it, else the first (a series
+    // sampled every 10 steps shows step 10 for 10..19, as a slider over 0..last expects).
+    size_t stepAtOrBefore(int timestep) const;
     double valueMin() const { return valueMin_; }
     double valueMax() const { return valueMax_; }
     const nlohmann::json& manifest() const { return json_; }

@@ -102,5 +102,42 @@ TEST(ReplicatedStore, CopiesAGeneratorAndSwitchesBetweenMappingAndCopyOnReload) 
     expectSameBytes(**s, *gen);
 }
 
+// Render threads hold data() across a timestep change (volume::PointerAccess made once per
+// thread), so a reload maps the next file, or fills a copy, at the same address.
+TEST(ReplicatedStore, AReloadKeepsTheAddressOfTheVolume) {
+    testutil::TempDir dir;
+    const auto layout = makeLayout({33, 20, 17});
+    writeOracleFile(layout, dir.file("a.vmdsm"));
+    auto a = FileBrickSource::open(dir.file("a.vmdsm"));
+    ASSERT_TRUE(a.ok()) << a.message();
+    auto gen = makeVoxelFunctionSource(
+        layout, [](uint64_t x, uint64_t y, uint64_t z) { return double((x * y + z) % 199); }, "b");
+    {  // a second file with other voxels
+        auto w = volume::DatasetWriter::create(dir.file("b.vmdsm"), layout, volume::DatasetInfo{});
+        ASSERT_TRUE(w.ok()) << w.message();
+        std::vector<uint8_t> brick(layout.bytesPerBrick());
+        for (uint64_t b = 0; b < layout.numBricks(); ++b) {
+            ASSERT_TRUE(gen->fillBrick(b, brick.data()).ok());
+            ASSERT_TRUE((*w)->writeBrick(b, brick.data()).ok());
+        }
+        ASSERT_TRUE((*w)->commit(1).ok());
+    }
+    auto b = FileBrickSource::open(dir.file("b.vmdsm"));
+    ASSERT_TRUE(b.ok()) << b.message();
+    auto s = ReplicatedStore::create(**a, 1);
+    ASSERT_TRUE(s.ok()) << s.message();
+    const uint8_t* at = (*s)->data();
+    ASSERT_TRUE((*s)->reload(**b, 1).ok());  // file → file
+    EXPECT_EQ((*s)->data(), at);
+    EXPECT_EQ(mappingFileOf(at), dir.file("b.vmdsm"));
+    expectSameBytes(**s, **b);
+    ASSERT_TRUE((*s)->reload(*gen, 1).ok());  // file → copy
+    EXPECT_EQ((*s)->data(), at);
+    expectSameBytes(**s, *gen);
+    ASSERT_TRUE((*s)->reload(**a, 1).ok());  // copy → file
+    EXPECT_EQ((*s)->data(), at);
+    expectSameBytes(**s, **a);
+}
+
 }  // namespace
 }  // namespace vmdsm::dsm
