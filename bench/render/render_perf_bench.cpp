@@ -10,6 +10,9 @@
 //   sampled/no-mc         fixed step dt, every cell walked: the plain ray caster (the baseline)
 //   phong, shadows, depthcue, all3   Lambertian plus the effect(s), macrocells, exact
 //   mip, mip/no-mc        maximum intensity projection with and without macrocell skipping
+//   packets               lambertian through the packet path (FrameSpec::packets); its
+//                         vs_lambertian is packet time / scalar time, and its image is checked
+//                         bitwise against lambertian's. Scalar vs packets alone: --only packets
 //
 // Each repetition renders every variant once (round-robin, after one untimed warm-up round whose
 // first frame is reported as the cold frame): (a) on the calling thread, timing that thread's CPU
@@ -43,6 +46,7 @@ struct Variant {
     bool macrocells = true;
     Mode mode = Mode::kIsosurface;
     Effects effects = effect::kNone;
+    bool packets = false;  // FrameSpec::packets (the packet path; compared with lambertian)
 };
 
 struct Result_ {
@@ -86,6 +90,7 @@ int main(int argc, char** argv) {
         {"all3", Method::exact(), true, Mode::kIsosurface, effect::kAllSurface},
         {"mip", Method::exact(), true, Mode::kMip},
         {"mip/no-mc", Method::exact(), false, Mode::kMip},
+        {"packets", Method::exact(), true, Mode::kIsosurface, effect::kNone, true},
     };
     if (!only.empty()) {
         std::vector<Variant> keep;
@@ -153,6 +158,7 @@ int main(int argc, char** argv) {
             s.useMacrocells = v.macrocells;
             s.mode = v.mode;
             s.effects = v.effects;
+            s.packets = v.packets;
             auto fc = FrameContext::create(s, view);
             if (!fc.ok()) {
                 std::fprintf(stderr, "render_perf_bench: %s: %s\n", v.name.c_str(), fc.message().c_str());
@@ -199,6 +205,15 @@ int main(int argc, char** argv) {
             }
         }
         const std::string loadEnd = bench::loadAverage();
+        // The packet path must give the scalar path's image, bit for bit.
+        for (size_t i = 0; i < variants.size(); ++i) {
+            if (!variants[i].packets) continue;
+            Framebuffer a(width, height), b(width, height);
+            vol.withAccess([&](auto access) { return bench::renderOnThisThread(frames[0], access, a); });
+            vol.withAccess([&](auto access) { return bench::renderOnThisThread(frames[i], access, b); });
+            std::printf("# %s: image %s the scalar (lambertian) one\n", variants[i].name.c_str(),
+                        b.identical(a) ? "bitwise identical to" : "DIFFERS FROM");
+        }
         auto idx = [&](const std::string& n) -> int {
             for (size_t i = 0; i < variants.size(); ++i)
                 if (variants[i].name == n) return int(i);

@@ -55,6 +55,7 @@ struct RenderOptions {
            depthCueStart = 0, depthCueEnd = 0, depthCueStrength = 0, shadowBias = 0;
     // The options the command line gave, by their long name ("--fov"): a value of 0 is a value.
     std::set<std::string> given;
+    std::string packets;  // "on" | "off" | "" (the scene's)
     // Over a cluster (the bootstrap says size > 1): the DSM, scheduling and cluster flags.
     ClusterCliArgs cluster;
 
@@ -159,6 +160,7 @@ Status applyOverrides(const RenderOptions& o, render::Scene& s) {
     }
     if (o.noMacrocells) f.useMacrocells = false;
     if (o.macrocells) f.useMacrocells = true;
+    if (!o.packets.empty()) f.packets = o.packets == "on";
     if (!o.isovalues.empty()) {
         if (o.isovalues.size() > size_t(render::kMaxSurfaces))
             return fail("--isovalue: ", o.isovalues.size(), " isovalues (at most ",
@@ -565,6 +567,10 @@ void addRenderCommand(CLI::App& app, int& exitCode) {
     cmd->add_flag("--exr", o->exr,
                   "Also write an OpenEXR file (next to the output, .exr) with depth (Z), normal "
                   "(N.X, N.Y, N.Z) and mask channels");
+    cmd->add_option("--packets", o->packets,
+                    "Primary rays in packets of 8: on | off (default: the scene's, else off; "
+                    "the same image, see docs/renderer.md)")
+        ->check(CLI::IsMember({"on", "off"}));
     cmd->add_option("--repeat", o->repeat, "Render the frame N times and report the median")
         ->check(CLI::Range(1, 100000));
     deprecateAlias(cmd->add_option("--frames", o->repeat)->check(CLI::Range(1, 100000)), "render",

@@ -113,6 +113,9 @@ struct FrameSpec {
     Method method;
     View view = View::kShaded;
     bool useMacrocells = true;  // false: walk every cell (the plain ray caster baseline)
+    // Trace primary rays in packets of 8 (packet.h; isosurfaces only, MIP ignores it). The images
+    // are bitwise the scalar path's; off by default while the packet path is incomplete.
+    bool packets = false;
     double shadowBias = 0.05;   // shadow rays start this many voxels off the surface
     // Where in each pixel the primary ray goes: (0.5, 0.5) is the centre. Jitter tests move it.
     double pixelOffsetX = 0.5, pixelOffsetY = 0.5;

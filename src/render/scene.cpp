@@ -86,7 +86,8 @@ Status parseInto(const json& j, Scene& s) {
     VMDSM_TRY(r.keys(j, "",
                      {"description", "dataset", "mode", "isovalue", "surfaces", "camera", "image",
                       "lights", "ambient", "diffuse", "effects", "phong", "depth_cue", "mip",
-                      "transfer_function", "background", "method", "view", "macrocells", "shadow_bias"}));
+                      "transfer_function", "background", "method", "view", "macrocells", "packets",
+                      "shadow_bias"}));
     FrameSpec& f = s.frame;
     std::string text;
     VMDSM_TRY(r.string(j, "description", "", text));
@@ -230,6 +231,7 @@ Status parseInto(const json& j, Scene& s) {
         f.view = *parsed;
     }
     VMDSM_TRY(r.boolean(j, "macrocells", "", f.useMacrocells));
+    VMDSM_TRY(r.boolean(j, "packets", "", f.packets));
     VMDSM_TRY(r.number(j, "shadow_bias", "", f.shadowBias));
     return Status::Ok();
 }
@@ -272,6 +274,7 @@ unknown key, a wrong type or a bad value is an error naming the file and the fie
   ambient 0.15, diffuse 0.85, background [r, g, b], shadow_bias 0.05 (voxels), macrocells true,
   method       "exact" (default), "exact-float", "reference", "neubauer:K", "linear", "sampled:DT"
   view         "shaded" (default), "normal", "tiles", "bricks", "tiles+bricks" (paper Figure 6)
+  packets      false (default) | true: primary rays in packets of 8 (same image; incomplete)
 Full reference: docs/renderer.md. Command-line options override the scene's values.)";
 }
 

@@ -39,6 +39,7 @@
 #include "render/diagnostics.h"
 #include "render/frame_spec.h"
 #include "render/framebuffer.h"
+#include "render/packet.h"
 #include "render/thread_pool.h"
 #include "render/traversal.h"
 #include "volume/voxel_access.h"
@@ -116,8 +117,55 @@ struct TileKernel {
     static void renderTile(TileRenderer<A>& r, const Tile& tile, Framebuffer& out) {
         const int x0 = std::max(tile.x0, out.originX()), x1 = std::min(tile.x1, out.originX() + out.width());
         const int y0 = std::max(tile.y0, out.originY()), y1 = std::min(tile.y1, out.originY() + out.height());
+        if constexpr (!kMip) {
+            if (r.frame_->spec().packets) return renderTilePackets(r, tile, out, x0, x1, y0, y1);
+        }
         for (int y = y0; y < y1; ++y)
             for (int x = x0; x < x1; ++x) out.at(x, y) = pixel(r, x, y, tile);
+    }
+
+    // The packet path (packet.h): 4×2 pixel blocks of the tile in row-major order, the box test
+    // 8 rays at a time; rays that miss the box are background (what pixel() gives them, with the
+    // same counters), the others go through pixel() as in the scalar path.
+    static void renderTilePackets(TileRenderer<A>& r, const Tile& tile, Framebuffer& out, int x0,
+                                  int x1, int y0, int y1) {
+        const FrameContext& f = *r.frame_;
+        const volume::Dims3& dims = f.volume().dims();
+        if (dims[0] < 2 || dims[1] < 2 || dims[2] < 2) {  // no cells: begin() decides every ray
+            for (int y = y0; y < y1; ++y)
+                for (int x = x0; x < x1; ++x) out.at(x, y) = pixel(r, x, y, tile);
+            return;
+        }
+        PacketBox box;
+        for (int a = 0; a < 3; ++a) {
+            box.invSpacing[a] = r.setup_.invSpacing[a];
+            box.origin[a] = double(r.setup_.origin[a]);
+            box.hi[a] = double(dims[a] - 1);
+        }
+        Pixel miss;
+        setColor(miss, f.spec().background);
+        RayPacket pk;
+        int px[kPacketWidth], py[kPacketWidth];
+        for (int by = y0; by < y1; by += kPacketRows)
+            for (int bx = x0; bx < x1; bx += kPacketCols) {
+                pk.n = 0;
+                for (int y = by; y < std::min(by + kPacketRows, y1); ++y)
+                    for (int x = bx; x < std::min(bx + kPacketCols, x1); ++x) {
+                        px[pk.n] = x;
+                        py[pk.n] = y;
+                        pk.set(pk.n++, f.primaryRay(x, y));
+                    }
+                for (int i = pk.n; i < kPacketWidth; ++i) pk.set(i, f.primaryRay(px[0], py[0]));
+                const unsigned trace = packetBoxMask(pk, box);
+                for (int i = 0; i < pk.n; ++i) {
+                    if (trace & (1u << i)) {
+                        out.at(px[i], py[i]) = pixel(r, px[i], py[i], tile);
+                    } else {
+                        ++r.counters_.primaryRays;
+                        out.at(px[i], py[i]) = miss;
+                    }
+                }
+            }
     }
 
     static Pixel renderPixel(TileRenderer<A>& r, int x, int y) {

@@ -31,6 +31,14 @@ const char* kExample = R"({
   "shadow_bias": 0.1
 })";
 
+TEST(Scene, PacketsSwitch) {
+    auto off = parseScene(std::string(R"({"isovalue": 1})"), "");
+    auto on = parseScene(std::string(R"({"isovalue": 1, "packets": true})"), "");
+    ASSERT_TRUE(off.ok() && on.ok());
+    EXPECT_FALSE(off->frame.packets);
+    EXPECT_TRUE(on->frame.packets);
+}
+
 TEST(Scene, ParsesTheDocumentedExample) {
     auto s = parseScene(std::string(kExample), "/data/scenes/bonsai.json");
     ASSERT_TRUE(s.ok()) << s.message();
@@ -123,6 +131,7 @@ TEST(Scene, BadInputNamesTheField) {
     expectError(R"({"isovalue": 1, "view": "wireframe"})", "view: unknown view");
     expectError(R"({"isovalue": 1, "mode": "dvr"})", "mode: unknown mode \"dvr\"");
     expectError(R"({"isovalue": 1, "macrocells": 1})", "macrocells: must be true or false");
+    expectError(R"({"isovalue": 1, "packets": "on"})", "packets: must be true or false");
     expectError(R"({"mode": "mip", "mip": {"window": [5, 5]}})", "mip.window");
     expectError(R"({"isovalue": 1, "phong": {"exponent": 3}})", "phong.exponent: unknown field");
     expectError(R"({"isovalue": 1,})", "not valid JSON");
