@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
-"""vmdsm against VTK on the same volume, camera and image size, in one run (issue: renderer
-speed, targets as ratios). Run it on a quiet machine; it prints one table and the ratios.
+"""vmdsm against VTK on the same volume, camera and image size, in one run (the
+renderer-speed targets, as ratios). Run it on a quiet machine; it prints one table and the ratios.
 
 VTK side (pip `vtk` in a scratch venv, never a product dependency; offscreen through EGL/llvmpipe
 or whatever the wheel finds):
