@@ -174,9 +174,6 @@ int runBrick(const BrickArgs& a, bool nanToGiven) {
 
     auto series = volume::expandSeriesInputs(a.inputs, a.timesteps);
     if (!series) return error(series.message());
-    if (series->empty() && !a.timesteps.empty())
-        return error(a.inputs[0] + ": --timesteps needs a printf pattern (sim_%04d.nrrd) or as "
-                     "many inputs as timesteps");
     const std::string& input = series->empty() ? a.inputs[0] : series->front().path;
     if (series->empty() && std::filesystem::exists(a.output, ec) &&
         std::filesystem::exists(input, ec) && std::filesystem::equivalent(input, a.output, ec))
@@ -187,12 +184,37 @@ int runBrick(const BrickArgs& a, bool nanToGiven) {
             return error(a.output + ": the output would overwrite the input " + in.path);
         auto s = volume::importVolume(in.path, *format, raw, volume::ImportOptions{a.array});
         if (!s) return error(s.message() + " (timestep " + std::to_string(in.timestep) + ")");
+        if (s->timesteps > 1)
+            return error(in.path + ": a 4-D file (" + std::to_string(s->timesteps) +
+                         " volumes) in a list of timesteps; brick it alone");
         steps.push_back({std::move(*s), in.timestep});
     }
     auto src = series->empty()
                    ? volume::importVolume(input, *format, raw, volume::ImportOptions{a.array})
                    : Result<volume::ImportSource>(steps.front().source);
     if (!src) return error(src.message());
+    // A 4-D file (NIfTI dim[4] > 1, NRRD with a time axis) is a series of its volumes.
+    if (series->empty() && src->timesteps > 1) {
+        std::vector<int> ts;
+        if (!a.timesteps.empty()) {
+            auto r = volume::parseTimesteps(a.timesteps);
+            if (!r) return error(r.message());
+            if (r->size() != src->timesteps)
+                return error(input + ": --timesteps " + a.timesteps + " gives " +
+                             std::to_string(r->size()) + " timesteps for the file's " +
+                             std::to_string(src->timesteps) + " volumes");
+            ts = std::move(*r);
+        }
+        for (uint64_t t = 0; t < src->timesteps; ++t) {
+            auto v = volume::volumeOf(*src, t);
+            if (!v) return error(v.message());
+            steps.push_back({std::move(*v), ts.empty() ? int(t) : ts[t]});
+        }
+        src = steps.front().source;
+    } else if (series->empty() && !a.timesteps.empty()) {
+        return error(input + ": --timesteps needs a printf pattern (sim_%04d.nrrd), as many "
+                     "inputs as timesteps, or a 4-D file");
+    }
 
     volume::BrickerOptions opt;
     if (!a.levels.empty()) {

@@ -177,6 +177,96 @@ TEST(BrickSeries, BadInputFailsNamingTheFileAndLeavesNothing) {
     }
 }
 
+// The volumes of a 4-D file, t = 0..T-1, in x-fastest order (uint8).
+std::string volumes4d(uint64_t X, uint64_t Y, uint64_t Z, int T) {
+    std::string all;
+    for (int t = 0; t < T; ++t) {
+        const std::string one = nrrd(X, Y, Z, t);
+        all += one.substr(one.find("\n\n") + 2);
+    }
+    return all;
+}
+
+// A NIfTI-1 header (.nii, vox_offset 352) for X x Y x Z x T uint8.
+std::string nifti4d(uint64_t X, uint64_t Y, uint64_t Z, int T) {
+    std::string h(352, '\0');
+    auto put16 = [&](size_t at, int16_t v) { std::memcpy(&h[at], &v, 2); };
+    auto put32 = [&](size_t at, int32_t v) { std::memcpy(&h[at], &v, 4); };
+    auto putf = [&](size_t at, float v) { std::memcpy(&h[at], &v, 4); };
+    put32(0, 348);
+    const int16_t dim[8] = {4, int16_t(X), int16_t(Y), int16_t(Z), int16_t(T), 1, 1, 1};
+    for (int i = 0; i < 8; ++i) put16(40 + 2 * size_t(i), dim[i]);
+    put16(70, 2);  // uint8
+    put16(72, 8);
+    for (int i = 0; i < 4; ++i) putf(76 + 4 * size_t(i), 1.0f);
+    putf(108, 352.0f);
+    putf(112, 1.0f);
+    std::memcpy(&h[344], "n+1\0", 4);
+    return h;
+}
+
+std::string gzipped(const std::string& bytes) {
+    z_stream z{};
+    EXPECT_EQ(deflateInit2(&z, 6, Z_DEFLATED, 31, 8, Z_DEFAULT_STRATEGY), Z_OK);
+    std::string out(bytes.size() + 1024, '\0');
+    z.next_in = reinterpret_cast<Bytef*>(const_cast<char*>(bytes.data()));
+    z.avail_in = uInt(bytes.size());
+    z.next_out = reinterpret_cast<Bytef*>(out.data());
+    z.avail_out = uInt(out.size());
+    EXPECT_EQ(deflate(&z, Z_FINISH), Z_STREAM_END);
+    out.resize(z.total_out);
+    deflateEnd(&z);
+    return out;
+}
+
+TEST(BrickSeries, FourDimensionalNiftiAndNrrdImportAsSeries) {
+    TempDir dir;
+    const std::string data = volumes4d(20, 18, 9, 3);
+    writeFile(dir.file("v.nrrd"), "NRRD0004\ntype: uint8\ndimension: 4\nsizes: 20 18 9 3\n"
+                                  "kinds: domain domain domain time\nencoding: raw\n\n" + data);
+    writeFile(dir.file("v.nii"), nifti4d(20, 18, 9, 3) + data);
+    writeFile(dir.file("v.nii.gz"), gzipped(nifti4d(20, 18, 9, 3) + data));
+    writeFile(dir.file("g.nrrd"), "NRRD0004\ntype: uint8\ndimension: 4\nsizes: 20 18 9 3\n"
+                                  "encoding: gzip\n\n" + gzipped(data));
+    for (int t = 0; t < 3; ++t) writeFile(dir.file("s" + std::to_string(t) + ".nrrd"), nrrd(20, 18, 9, t));
+    RunResult r = runVmdsm("brick " + dir.file("s0.nrrd") + " " + dir.file("s1.nrrd") + " " +
+                           dir.file("s2.nrrd") + " -o " + dir.file("ref.vmdsm"));
+    ASSERT_EQ(r.status, 0) << r.err;
+    auto ref = TimeSeries::open(dir.file("ref.vmdsm"));
+    ASSERT_TRUE(ref.ok()) << ref.message();
+    for (const char* in : {"v.nrrd", "v.nii", "v.nii.gz", "g.nrrd"}) {
+        const std::string out = dir.file(std::string(in) + ".vmdsm");
+        r = runVmdsm("brick " + dir.file(in) + " --timesteps 10:30:10 -o " + out);
+        ASSERT_EQ(r.status, 0) << in << ": " << r.err;
+        auto ts = TimeSeries::open(out);
+        ASSERT_TRUE(ts.ok()) << ts.message();
+        ASSERT_EQ(ts->size(), 3u) << in;
+        EXPECT_EQ(ts->describeTimesteps(), "10..30 step 10 (3 timesteps)");
+        for (size_t i = 0; i < 3; ++i)
+            EXPECT_EQ(payload(ts->stepPath(i)), payload(ref->stepPath(i))) << in << " volume " << i;
+    }
+    // Bad 4-D input: a vector axis first, fewer bytes than T volumes, a range of another length.
+    fs::create_directory(dir.path() / "out");
+    writeFile(dir.file("vec.nrrd"), "NRRD0004\ntype: uint8\ndimension: 4\nsizes: 3 20 18 9\n"
+                                    "kinds: vector domain domain domain\nencoding: raw\n\n" +
+                                        data.substr(0, 3 * 20 * 18 * 9));
+    writeFile(dir.file("short.nii"), nifti4d(20, 18, 9, 3) + data.substr(0, data.size() - 1));
+    struct Case {
+        std::string args, expect;
+    } cases[] = {
+        {dir.file("vec.nrrd"), "axis 0 is of kind 'vector'"},
+        {dir.file("short.nii"), "20 x 18 x 9 uint8 x 3 volumes needs 9720 bytes"},
+        {dir.file("v.nii") + " --timesteps 0:5", "gives 6 timesteps for the file's 3 volumes"},
+        {dir.file("v.nrrd") + " " + dir.file("s0.nrrd"), "a 4-D file (3 volumes) in a list"},
+    };
+    for (const Case& c : cases) {
+        r = runVmdsm("brick " + c.args + " -o " + dir.file("out/x.vmdsm"));
+        EXPECT_EQ(r.status, 1) << c.args;
+        EXPECT_NE(r.err.find(c.expect), std::string::npos) << c.args << "\n" << r.err;
+        EXPECT_TRUE(fs::is_empty(dir.path() / "out")) << c.args;
+    }
+}
+
 TEST(BrickSeries, AManifestWhoseStepWasReplacedOrRemovedIsRefused) {
     TempDir dir;
     for (int t : {0, 1}) writeFile(dir.file("s" + std::to_string(t) + ".nrrd"), nrrd(16, 16, 16, t));

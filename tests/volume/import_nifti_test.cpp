@@ -114,7 +114,8 @@ TEST(ImportNifti, BrokenFiles) {
     no = NiftiOptions{};
     no.dim4 = 5;
     writeFile(dir.file("4d.nii"), niftiHeader(s, no) + bytes);
-    expectFailure(dir.file("4d.nii"), InputFormat::kNifti, {"4d.nii", "dim[4] = 5", "only 3-D"});
+    // 4-D is a time series (vmdsm brick makes one); its data must hold every volume.
+    expectFailure(dir.file("4d.nii"), InputFormat::kNifti, {"4d.nii", "truncated", "x 5 volumes"});
     no = NiftiOptions{};
     no.voxOffset = 348;
     writeFile(dir.file("off.nii"), niftiHeader(s, no) + bytes);

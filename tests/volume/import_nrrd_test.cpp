@@ -130,7 +130,13 @@ TEST(ImportNrrd, BrokenFiles) {
     std::string four = head;
     four.replace(four.find("dimension: 3"), 12, "dimension: 4");
     writeFile(dir.file("four.nrrd"), four + "\n" + bytes);
-    expectFailure(dir.file("four.nrrd"), InputFormat::kNrrd, {"four.nrrd", "dimension 4"});
+    // 4-D (a time series) needs four sizes; 5-D is refused.
+    expectFailure(dir.file("four.nrrd"), InputFormat::kNrrd,
+                  {"four.nrrd", "'sizes' has 3 values, expected 4"});
+    std::string five = head;
+    five.replace(five.find("dimension: 3"), 12, "dimension: 5");
+    writeFile(dir.file("five.nrrd"), five + "\n" + bytes);
+    expectFailure(dir.file("five.nrrd"), InputFormat::kNrrd, {"five.nrrd", "dimension 5"});
     std::string huge = head;
     huge.replace(huge.find("sizes: 16 16 16"), 15, "sizes: 4294967296 4294967296 4294967296");
     writeFile(dir.file("huge.nrrd"), huge + "\n" + bytes);

@@ -160,6 +160,24 @@ bool gzipAt(const std::string& path, uint64_t offset) {
 
 }  // namespace
 
+Result<ImportSource> volumeOf(const ImportSource& s, uint64_t t) {
+    const std::string& who = s.headerPath.empty() ? s.dataPath : s.headerPath;
+    if (t >= s.timesteps) return fail(who, ": volume ", t, " of ", s.timesteps);
+    if (s.timesteps == 1) return s;
+    if (s.decoder || s.encoding != Encoding::kBinary)
+        return fail(who, ": a 4-D file with ", s.encoding == Encoding::kAscii ? "ASCII" : "decoded",
+                    " data is not supported (only binary data, raw or gzip)");
+    ImportSource v = s;
+    v.timesteps = 1;
+    const uint64_t skip = t * s.dataBytes();
+    if (s.compression == Compression::kNone) v.fileOffset += skip;
+    else v.streamSkip += skip;
+    v.trailingAllowed = s.trailingAllowed || t + 1 < s.timesteps;
+    v.notes.push_back("volume " + std::to_string(t) + " of " + std::to_string(s.timesteps) +
+                      " of a 4-D file");
+    return v;
+}
+
 Status validateSource(const ImportSource& s) {
     const std::string& who = s.headerPath.empty() ? s.dataPath : s.headerPath;
     static const char* kAxis[3] = {"x", "y", "z"};
@@ -184,11 +202,15 @@ Status validateSource(const ImportSource& s) {
     if (s.fileOffset > size)
         return fail(s.dataPath, ": truncated: the data should start at byte ", s.fileOffset,
                     " but the file has only ", size, " bytes");
+    if (s.timesteps > 1 && *bytes > UINT64_MAX / s.timesteps)
+        return fail(who, ": ", s.timesteps, " volumes of ", *bytes, " bytes overflow 64 bits");
     if (s.compression == Compression::kNone && s.encoding == Encoding::kBinary) {
-        const uint64_t need = *bytes;
+        const uint64_t need = *bytes * s.timesteps;
         const uint64_t have = size - s.fileOffset;
-        const std::string what = fail(s.dims[0], " x ", s.dims[1], " x ", s.dims[2], " ",
-                                      sampleTypeName(s.sampleType)).message;
+        const std::string what =
+            fail(s.dims[0], " x ", s.dims[1], " x ", s.dims[2], " ", sampleTypeName(s.sampleType),
+                 s.timesteps > 1 ? " x " + std::to_string(s.timesteps) + " volumes" : "")
+                .message;
         const bool wrongSize = have < need || (have > need && !s.trailingAllowed);
         const std::string hint =
             wrongSize && gzipAt(s.dataPath, s.fileOffset)

@@ -75,6 +75,9 @@ struct ImportSource {
     // True where the format allows more bytes after the voxels (VTK: further attributes).
     bool trailingAllowed = false;
     std::array<double, 3> spacing{1.0, 1.0, 1.0};
+    // A 4-D file (NIfTI dim[4] > 1, NRRD dimension 4): this many 3-D volumes one after another
+    // in the data (the slowest axis), each dims × type; volumeOf() describes one of them.
+    uint64_t timesteps = 1;
     DecoderFactory decoder;    // empty: the voxels are read from dataPath as described above
     uint64_t decoderBytes = 0;
     std::string codec;         // what the decoder reads, for describe(): "libtiff, 12 pages"
@@ -96,6 +99,11 @@ struct ImportSource {
 // data without a decoder, the data file's size against fileOffset + dims × type: shorter is "truncated", longer
 // (unless trailingAllowed) is "wrong dims or type". Errors name dataPath or headerPath.
 Status validateSource(const ImportSource& s);
+
+// Volume `t` (< s.timesteps) of a 4-D file as a 3-D source of its own: the data offset (or, for
+// compressed data, the stream skip) moved past the volumes before it, the ones after it allowed
+// to follow. ASCII data and decoders are refused (volumes cannot be skipped to).
+Result<ImportSource> volumeOf(const ImportSource& s, uint64_t t);
 
 // dims × size without overflow, or an error naming `what` ("sizes 4294967296 x ...").
 Result<uint64_t> checkedVolumeBytes(const Dims3& dims, uint64_t sampleBytes);

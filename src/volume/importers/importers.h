@@ -10,11 +10,13 @@
 //   NRRD       .nrrd (attached) and .nhdr (detached "data file"); encodings raw, gzip and
 //              ascii; "byte skip" (-1 for raw), "line skip"; spacing from "spacings" or the
 //              lengths of "space directions". Other encodings: "unsupported encoding".
+//              Dimension 4 with time as the last axis: ImportSource::timesteps volumes.
 //   MetaImage  .mhd with ElementDataFile, .mha with ElementDataFile = LOCAL; binary or ASCII,
 //              CompressedData (zlib), HeaderSize (-1 = data at the end), MSB byte order.
 //   NIfTI-1    .nii, .nii.gz, and .hdr/.img pairs; header in either byte order; datatypes
 //              uint8, int8, uint16, int16, uint32, int32, float32, float64; vox_offset honoured;
 //              scl_slope/scl_inter and the qform/sform orientation are not applied (noted).
+//              4-D (dim[4] > 1): ImportSource::timesteps volumes (a time series, volumeOf()).
 //   VTK legacy STRUCTURED_POINTS with one SCALARS attribute in POINT_DATA, BINARY (big-endian,
 //              as the VTK file-format spec says) or ASCII.
 //   MRC/CCP4   modes 0 (int8; uint8 for IMOD files without the signed flag), 1, 2, 6, either

@@ -96,9 +96,11 @@ Result<ImportSource> importNifti(const std::string& path) {
         if (d < 1) return fail(path, ": NIfTI dim[", i, "] = ", d, " is invalid");
         if (i <= 3) {
             s.dims[i - 1] = uint64_t(d);
+        } else if (i == 4) {
+            s.timesteps = uint64_t(d);  // 4-D: a time series (vmdsm brick makes one)
         } else if (d != 1) {
             return fail(path, ": ", dim0, "-D NIfTI with dim[", i, "] = ", d,
-                        " is not supported (only 3-D volumes)");
+                        " is not supported (only 3-D volumes and 4-D time series)");
         }
     }
     for (int i = dim0 + 1; i <= 3; ++i) s.dims[i - 1] = 1;

@@ -108,19 +108,34 @@ Result<ImportSource> importNrrd(const std::string& path) {
         if (!f.count(req)) return fail(path, ": NRRD field '", req, "' is missing");
     auto dim = text::parseUint(f["dimension"]);
     if (!dim) return fail(path, ": NRRD field 'dimension': ", dim.message());
-    if (*dim != 3)
+    if (*dim != 3 && *dim != 4)
         return fail(path, ": NRRD dimension ", *dim,
-                    " is not supported (only 3-D scalar volumes: dimension 3)");
+                    " is not supported (3-D scalar volumes, and 4-D with time as the last axis)");
     auto type = nrrdType(path, f["type"]);
     if (!type) return type.error();
     s.sampleType = *type;
     auto sizes = text::splitWhitespace(f["sizes"]);
-    if (sizes.size() != 3)
-        return fail(path, ": NRRD field 'sizes' has ", sizes.size(), " values, expected 3");
-    for (int a = 0; a < 3; ++a) {
+    if (sizes.size() != *dim)
+        return fail(path, ": NRRD field 'sizes' has ", sizes.size(), " values, expected ", *dim);
+    for (size_t a = 0; a < sizes.size(); ++a) {
         auto v = text::parseUint(sizes[a]);
         if (!v) return fail(path, ": NRRD field 'sizes': ", v.message());
-        s.dims[a] = *v;
+        if (a < 3) s.dims[a] = *v;
+        else s.timesteps = *v;  // 4-D: the slowest axis is time (vmdsm brick makes a series)
+    }
+    if (*dim == 4) {
+        if (s.timesteps == 0) return fail(path, ": NRRD field 'sizes': the time axis is 0");
+        // The first three axes must be the spatial ones: a vector or list axis there (kinds
+        // "vector domain domain domain", a field's usual layout) would be misread as space.
+        if (const std::string* k = get({"kinds"})) {
+            auto kinds = text::splitWhitespace(*k);
+            for (size_t a = 0; a < 3 && a < kinds.size(); ++a) {
+                const std::string kind = text::lower(kinds[a]);
+                if (kind != "domain" && kind != "space")
+                    return fail(path, ": NRRD 4-D axis ", a, " is of kind '", kinds[a],
+                                "'; only the last axis may be time (axes 0..2 domain or space)");
+            }
+        }
     }
 
     const std::string enc = text::lower(f["encoding"]);
@@ -151,7 +166,7 @@ Result<ImportSource> importNrrd(const std::string& path) {
 
     if (const std::string* sp = get({"spacings"})) {
         auto v = text::splitWhitespace(*sp);
-        if (v.size() != 3) return fail(path, ": NRRD field 'spacings' needs 3 values");
+        if (v.size() != *dim) return fail(path, ": NRRD field 'spacings' needs ", *dim, " values");
         for (int a = 0; a < 3; ++a) {
             auto d = text::parseDouble(v[a], true);
             if (!d) return fail(path, ": NRRD field 'spacings': ", d.message());
