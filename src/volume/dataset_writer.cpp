@@ -43,10 +43,16 @@ std::atomic<uint64_t> gCounter{0};
 
 }  // namespace
 
+std::atomic<const std::vector<std::string>*> gTempList{nullptr};
+
 void removeTemporaryFilesOnSignal() {
     for (int i = 0; i < kMaxTemps; ++i)
         if (gTempUsed[i].load()) ::unlink(gTempPaths[i]);
+    if (const std::vector<std::string>* l = gTempList.load())
+        for (const std::string& p : *l) ::unlink(p.c_str());  // reads only; unlink is signal-safe
 }
+
+void registerTemporaryFileList(const std::vector<std::string>* paths) { gTempList.store(paths); }
 
 DatasetWriter::DatasetWriter(std::string path, std::string tmp, int fd, BrickLayout layout,
                              DatasetInfo info)

@@ -16,6 +16,7 @@
 #include <functional>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "volume/brick_layout.h"
 #include "volume/macrocell_grid.h"
@@ -75,5 +76,9 @@ private:
 // Paths of temporary files currently being written, so a signal handler in main can remove them
 // (async-signal-safe: a fixed array of C strings). Registered by DatasetWriter.
 void removeTemporaryFilesOnSignal();
+// Also removed by removeTemporaryFilesOnSignal: every path in `*paths` (files of a run that are
+// complete but not yet valid as a whole, e.g. a time series' steps before its manifest), a list
+// the caller keeps unchanged while it is registered; nullptr unregisters. One list at a time.
+void registerTemporaryFileList(const std::vector<std::string>* paths);
 
 }  // namespace vmdsm::volume

@@ -12,6 +12,7 @@
 #include <thread>
 
 #include "volume/brick_provenance.h"
+#include "volume/dataset_writer.h"
 
 namespace vmdsm::volume {
 
@@ -115,6 +116,14 @@ Result<SeriesBrickReport> brickSeries(const std::vector<SeriesStepSource>& steps
         if (fs::exists(steps[i].source.headerPath, ec) && fs::exists(finals[i], ec) &&
             fs::equivalent(steps[i].source.headerPath, finals[i], ec))
             return fail(finals[i], ": the output would overwrite the input");
+
+    // A signal (main's handler) removes the finished steps too, and the manifest's temporary.
+    std::vector<std::string> interrupted = parts;
+    interrupted.push_back(manifestPath + ".tmp-" + std::to_string(::getpid()));
+    registerTemporaryFileList(&interrupted);
+    struct Unregister {
+        ~Unregister() { registerTemporaryFileList(nullptr); }
+    } unregister;
 
     // The steps, k at a time; progress summed over all of them.
     std::mutex mu;

@@ -13,7 +13,8 @@
 // their final names and the manifest written (TimeSeries::writeManifest: temporary name, fsync,
 // rename). On any error the remaining steps are not started, the running ones finish or fail,
 // every .part file is removed and the error of the earliest failed step is returned; an
-// existing manifest at the same path is left as it was.
+// existing manifest at the same path is left as it was. A signal that main turns into
+// removeTemporaryFilesOnSignal (dataset_writer.h) removes the .part files as well.
 //
 // Threads: brickSeries runs on the calling thread and starts/joins its step threads. The
 // progress callback is called from the step threads, one call at a time, with the bytes of every

@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 #include <zlib.h>
 
+#include <csignal>
 #include <cstring>
 #include <filesystem>
 #include <string>
@@ -265,6 +266,29 @@ TEST(BrickSeries, FourDimensionalNiftiAndNrrdImportAsSeries) {
         EXPECT_NE(r.err.find(c.expect), std::string::npos) << c.args << "\n" << r.err;
         EXPECT_TRUE(fs::is_empty(dir.path() / "out")) << c.args;
     }
+}
+
+TEST(BrickSeries, SigintAfterAStepWasWrittenLeavesNothing) {
+    TempDir dir;
+    for (int t = 0; t < 3; ++t) writeSparseFile(dir.file("z" + std::to_string(t) + ".raw"), off_t(128) << 20);
+    std::vector<std::string> args{vmdsmProgram(), "brick", dir.file("z0.raw"), dir.file("z1.raw"),
+                                  dir.file("z2.raw"), "--dims", "512", "512", "512", "--type",
+                                  "uint8", "--threads", "1", "-o", dir.file("z.vmdsm")};
+    bool sawPart = false;
+    auto partWritten = [&] {
+        for (const auto& e : fs::directory_iterator(dir.path()))
+            if (e.path().filename().string().find(".vmdsm.part-") != std::string::npos &&
+                e.path().filename().string().find(".tmp-") == std::string::npos)
+                return sawPart = true;
+        return false;
+    };
+    const ProgramResult r = runProgram(args, std::chrono::seconds(120), dir.file("log"), [&](pid_t pid) {
+        interruptWhen(pid, partWritten, std::chrono::seconds(60), std::chrono::milliseconds(2));
+    });
+    ASSERT_TRUE(sawPart) << "no step was finished before the run ended: " << r.output;
+    EXPECT_EQ(r.status, 128 + SIGINT) << r.output;
+    fs::remove(dir.file("log"));
+    EXPECT_EQ(sortedFiles(dir), (std::vector<std::string>{"z0.raw", "z1.raw", "z2.raw"}));
 }
 
 TEST(BrickSeries, AManifestWhoseStepWasReplacedOrRemovedIsRefused) {
