@@ -71,6 +71,21 @@ std::string rampBytes(uint64_t X, uint64_t Y, uint64_t Z) {
     return b;
 }
 
+// A time series (several inputs) draws one bar over every step's bytes, not one per step.
+TEST(BrickCommand, ATimeSeriesDrawsOneProgressBarOverAllSteps) {
+    TempDir dir;
+    for (int t = 0; t < 3; ++t) writeFile(dir.file("s" + std::to_string(t) + ".raw"), rampBytes(128, 128, 64));
+    const RunResult t = vmdsmOnTerminal({"brick", dir.file("s0.raw"), dir.file("s1.raw"),
+                                         dir.file("s2.raw"), "--dims", "128", "128", "64",
+                                         "--type", "uint8", "-o", dir.file("s.vmdsm")});
+    if (t.status == -2) GTEST_SKIP() << "no pseudo-terminal here: " << t.err;
+    ASSERT_EQ(t.status, 0) << t.out;
+    EXPECT_NE(t.out.find("bricked 3.0 MiB"), std::string::npos) << t.out;
+    EXPECT_EQ(t.out.find("/ 1.0 MiB"), std::string::npos) << t.out;
+    EXPECT_EQ(t.out.find("bricked 1.0 MiB"), std::string::npos) << t.out;
+    EXPECT_NE(t.out.find("(timestep 0 of 3 timesteps)"), std::string::npos) << t.out;
+}
+
 TEST(BrickCommand, EveryImporterOnTheRealDatasets) {
     const std::string d = datasetsDir();
     VMDSM_REQUIRE_DATASET(d + "/betagal_cryoem_float32/betaGal.mrc");
