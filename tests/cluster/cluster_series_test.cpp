@@ -1,7 +1,8 @@
 // A time series from files (vmdsm brick of several NRRDs: one bricked file per timestep and a
 // manifest) over the real `vmdsm` program on a loopback cluster: a session whose frames change
 // the timestep renders each frame exactly as a one-process run over that step's own file, in
-// every DSM mode (page, object, replicated) and in one process, a timestep between two steps
+// every DSM mode (page, object, replicated) and in one process, also with a worker killed in
+// the first frame (the others fill its bricks from each step's file), a timestep between two steps
 // shows the step before it, the CSV follows the steps rendered; `vmdsm render --timestep` of the
 // series equals the step file's image, in one process and over a cluster; a series whose step
 // file went missing is refused naming it. Images are compared as EXR (float RGB), exactly.
@@ -43,9 +44,14 @@ protected:
     ProgramResult run(std::vector<std::string> args, const std::string& log, int seconds = 120) {
         return runProgram(args, std::chrono::seconds(seconds), (dir_ / (log + ".log")).string());
     }
-    std::vector<std::string> launch(int nodes, std::vector<std::string> cmd) {
-        std::vector<std::string> a{exe_, "launch", "--nodes", std::to_string(nodes), "--timeout",
-                                   "100", "--"};
+    // `launcher`: the vmdsm program, or the lost-worker tests' program (dying_worker_node.cpp)
+    // for --test-die-rank, which the launcher then starts for every rank.
+    std::vector<std::string> launch(int nodes, std::vector<std::string> cmd,
+                                    const std::string& launcher = {}) {
+        std::vector<std::string> a{launcher.empty() ? exe_ : launcher, "launch", "--nodes",
+                                   std::to_string(nodes), "--timeout", "100"};
+        if (!launcher.empty()) a.push_back("--keep-going");
+        a.push_back("--");
         a.insert(a.end(), cmd.begin() + 1, cmd.end());
         return a;
     }
@@ -146,10 +152,21 @@ TEST_F(ClusterSeries, TimestepChangesRenderEachFrameAsItsStepsFileInEveryMode) {
              {"object", 3, {"--dsm", "object", "--access", "many", "--cache-bytes", "128k"}},
              {"object8", 4, {"--dsm", "object", "--access", "8", "--cache-bytes", "64k",
                              "--threads", "1"}},
-             {"replicated", 3, {"--dsm", "replicated"}}}) {
+             {"replicated", 3, {"--dsm", "replicated"}},
+             // Rank 2 dies in frame 0: the changes run without it, the others fill its bricks
+             // from each step's file when they fault on them.
+             {"killed", 4, {"--dsm", "page", "--cache-bytes", "64k", "--tiles-per-task", "1",
+                            "--test-die-rank", "2", "--test-die-after-tiles", "5",
+                            "--fetch-timeout-ms", "3000"}}}) {
         auto cmd = session(c.name, "rm.vmdsm", "steps.jsonl", c.args);
-        auto r = run(c.nodes > 1 ? launch(c.nodes, cmd) : cmd, c.name);
+        const bool killed = c.name == "killed";
+        auto r = run(c.nodes > 1 ? launch(c.nodes, cmd, killed ? VMDSM_DYING_WORKER_NODE_PATH : "")
+                                 : cmd,
+                     c.name);
         ASSERT_EQ(r.status, 0) << c.name << ":\n" << r.output;
+        if (killed) {
+            EXPECT_NE(r.output.find("lost worker rank 2"), std::string::npos) << r.output;
+        }
         EXPECT_EQ(r.output.find("note: the session asks"), std::string::npos) << r.output;
         const std::vector<size_t> want{0, 2, 1, 1, 0};
         for (size_t i = 0; i < want.size(); ++i) {
