@@ -2,7 +2,8 @@
 // --timestep T` bricks) as plain NRRD files, the input of bench/series_bench.sh and of anyone
 // who wants a time series of files to try `vmdsm brick PATTERN --timesteps` on:
 //
-//   build/release/bench/gen_rm_series --cube 256 --timesteps 0 90 180 270 --out /var/tmp/rm_%03d.nrrd
+//   build/release/bench/gen_rm_series --cube 256 --timesteps 0 90 180 270
+//       --out /var/tmp/rm_%03d.nrrd      (one command line)
 //
 // Each file is an attached raw uint8 NRRD (x fastest), voxel for voxel the generator's values
 // (bricks are generated in parallel and scattered into file order). Prints the bytes written.

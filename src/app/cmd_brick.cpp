@@ -180,7 +180,8 @@ int runBrick(const BrickArgs& a, bool nanToGiven) {
         return error(a.output + ": the output would overwrite the input");
     std::vector<volume::SeriesStepSource> steps;
     for (const volume::SeriesInput& in : *series) {
-        if (std::filesystem::exists(a.output, ec) && std::filesystem::equivalent(in.path, a.output, ec))
+        if (std::filesystem::exists(a.output, ec) &&
+            std::filesystem::equivalent(in.path, a.output, ec))
             return error(a.output + ": the output would overwrite the input " + in.path);
         auto s = volume::importVolume(in.path, *format, raw, volume::ImportOptions{a.array});
         if (!s) return error(s.message() + " (timestep " + std::to_string(in.timestep) + ")");

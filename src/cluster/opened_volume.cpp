@@ -64,7 +64,8 @@ Result<SeriesStepData> loadSeriesStep(const OpenedVolume& v, int timestep) {
                          bv.message());
     if (bv->layout().dims() != v.layout().dims() ||
         bv->layout().voxelType() != v.layout().voxelType() ||
-        bv->layout().bytesPerBrick() != v.layout().bytesPerBrick() || !(bv->header().macrocell == v.mc))
+        bv->layout().bytesPerBrick() != v.layout().bytesPerBrick() ||
+        !(bv->header().macrocell == v.mc))
         return fail(file, ": another layout than the series' first step");
     auto src = dsm::FileBrickSource::open(file);
     if (!src) return src.error();

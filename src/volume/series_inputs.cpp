@@ -165,7 +165,8 @@ Result<std::vector<SeriesInput>> expandSeriesInputs(const std::vector<std::strin
         }
         if (!missing.empty()) {
             std::string list;
-            for (size_t i = 0; i < missing.size() && i < 5; ++i) list += (i ? ", " : "") + missing[i];
+            for (size_t i = 0; i < missing.size() && i < 5; ++i)
+                list += (i ? ", " : "") + missing[i];
             if (missing.size() > 5) list += ", ...";
             return fail(args[0], " --timesteps ", timesteps, ": ", missing.size(), " of ",
                         ts.size(), " files do not exist: ", list);

@@ -216,9 +216,11 @@ std::string TimeSeries::describeTimesteps() const {
     std::string out;
     bool even = n >= 3;
     for (size_t i = 2; even && i < n; ++i)
-        even = steps_[i].timestep - steps_[i - 1].timestep == steps_[1].timestep - steps_[0].timestep;
+        even = steps_[i].timestep - steps_[i - 1].timestep ==
+               steps_[1].timestep - steps_[0].timestep;
     if (even) {
-        out = std::to_string(steps_.front().timestep) + ".." + std::to_string(steps_.back().timestep);
+        out = std::to_string(steps_.front().timestep) + ".." +
+              std::to_string(steps_.back().timestep);
         const int step = steps_[1].timestep - steps_[0].timestep;
         if (step != 1) out += " step " + std::to_string(step);
     } else {

@@ -74,7 +74,8 @@ std::string rampBytes(uint64_t X, uint64_t Y, uint64_t Z) {
 // A time series (several inputs) draws one bar over every step's bytes, not one per step.
 TEST(BrickCommand, ATimeSeriesDrawsOneProgressBarOverAllSteps) {
     TempDir dir;
-    for (int t = 0; t < 3; ++t) writeFile(dir.file("s" + std::to_string(t) + ".raw"), rampBytes(128, 128, 64));
+    for (int t = 0; t < 3; ++t)
+        writeFile(dir.file("s" + std::to_string(t) + ".raw"), rampBytes(128, 128, 64));
     const RunResult t = vmdsmOnTerminal({"brick", dir.file("s0.raw"), dir.file("s1.raw"),
                                          dir.file("s2.raw"), "--dims", "128", "128", "64",
                                          "--type", "uint8", "-o", dir.file("s.vmdsm")});

@@ -99,7 +99,8 @@ TEST(BrickSeries, PatternMakesAManifestAndOneDatasetPerTimestep) {
 
 TEST(BrickSeries, ListAndGlobInNaturalOrderAndOneStepAtATimeGivesTheSameFiles) {
     TempDir dir;
-    for (int i : {1, 2, 10}) writeFile(dir.file("f" + std::to_string(i) + ".nrrd"), nrrd(20, 18, 9, i));
+    for (int i : {1, 2, 10})
+        writeFile(dir.file("f" + std::to_string(i) + ".nrrd"), nrrd(20, 18, 9, i));
     RunResult r = runVmdsm("brick " + quoted(dir.file("f*.nrrd")) + " -o " + dir.file("g.vmdsm"));
     ASSERT_EQ(r.status, 0) << r.err;
     auto g = TimeSeries::open(dir.file("g.vmdsm"));
@@ -150,7 +151,8 @@ TEST(BrickSeries, BadInputFailsNamingTheFileAndLeavesNothing) {
         std::string args, expect[2];
     } cases[] = {
         {quoted(dir.file("a_%d.nrrd")) + " --timesteps 0:1" + out,
-         {"a_1.nrrd (timestep 1): 20 x 18 x 8 uint8, but ", "a_0.nrrd (timestep 0) is 20 x 18 x 9"}},
+         {"a_1.nrrd (timestep 1): 20 x 18 x 8 uint8, but ",
+          "a_0.nrrd (timestep 0) is 20 x 18 x 9"}},
         {dir.file("b_0.nrrd") + " " + dir.file("b_1.nrrd") + out,
          {"b_1.nrrd (timestep 1): 20 x 18 x 9 uint16", "same dims and type"}},
         {quoted(dir.file("c_%d.nrrd")) + " --timesteps 0:2" + out,
@@ -159,7 +161,8 @@ TEST(BrickSeries, BadInputFailsNamingTheFileAndLeavesNothing) {
         {dir.file("a_0.nrrd") + " " + dir.file("gone.nrrd") + out,
          {"gone.nrrd: no such file (input 2 of 2)", ""}},
         {quoted(dir.file("c_%d.nrrd")) + out, {"a printf pattern needs --timesteps", ""}},
-        {dir.file("a_0.nrrd") + " --timesteps 0:3" + out, {"--timesteps needs a printf pattern", ""}},
+        {dir.file("a_0.nrrd") + " --timesteps 0:3" + out,
+         {"--timesteps needs a printf pattern", ""}},
         {quoted(dir.file("c_%d.nrrd")) + " --timesteps 2:0" + out, {"LAST is before FIRST", ""}},
         {quoted(dir.file("d_%d.nrrd")) + " --timesteps 0:2 --threads 1" + out,
          {"d_2.nrrd", ""}},
@@ -229,7 +232,8 @@ TEST(BrickSeries, FourDimensionalNiftiAndNrrdImportAsSeries) {
     writeFile(dir.file("v.nii.gz"), gzipped(nifti4d(20, 18, 9, 3) + data));
     writeFile(dir.file("g.nrrd"), "NRRD0004\ntype: uint8\ndimension: 4\nsizes: 20 18 9 3\n"
                                   "encoding: gzip\n\n" + gzipped(data));
-    for (int t = 0; t < 3; ++t) writeFile(dir.file("s" + std::to_string(t) + ".nrrd"), nrrd(20, 18, 9, t));
+    for (int t = 0; t < 3; ++t)
+        writeFile(dir.file("s" + std::to_string(t) + ".nrrd"), nrrd(20, 18, 9, t));
     RunResult r = runVmdsm("brick " + dir.file("s0.nrrd") + " " + dir.file("s1.nrrd") + " " +
                            dir.file("s2.nrrd") + " -o " + dir.file("ref.vmdsm"));
     ASSERT_EQ(r.status, 0) << r.err;
@@ -270,7 +274,8 @@ TEST(BrickSeries, FourDimensionalNiftiAndNrrdImportAsSeries) {
 
 TEST(BrickSeries, SigintAfterAStepWasWrittenLeavesNothing) {
     TempDir dir;
-    for (int t = 0; t < 3; ++t) writeSparseFile(dir.file("z" + std::to_string(t) + ".raw"), off_t(128) << 20);
+    for (int t = 0; t < 3; ++t)
+        writeSparseFile(dir.file("z" + std::to_string(t) + ".raw"), off_t(128) << 20);
     std::vector<std::string> args{vmdsmProgram(), "brick", dir.file("z0.raw"), dir.file("z1.raw"),
                                   dir.file("z2.raw"), "--dims", "512", "512", "512", "--type",
                                   "uint8", "--threads", "1", "-o", dir.file("z.vmdsm")};
@@ -282,9 +287,11 @@ TEST(BrickSeries, SigintAfterAStepWasWrittenLeavesNothing) {
                 return sawPart = true;
         return false;
     };
-    const ProgramResult r = runProgram(args, std::chrono::seconds(120), dir.file("log"), [&](pid_t pid) {
+    auto interrupt = [&](pid_t pid) {
         interruptWhen(pid, partWritten, std::chrono::seconds(60), std::chrono::milliseconds(2));
-    });
+    };
+    const ProgramResult r =
+        runProgram(args, std::chrono::seconds(120), dir.file("log"), interrupt);
     ASSERT_TRUE(sawPart) << "no step was finished before the run ended: " << r.output;
     EXPECT_EQ(r.status, 128 + SIGINT) << r.output;
     fs::remove(dir.file("log"));
@@ -293,12 +300,14 @@ TEST(BrickSeries, SigintAfterAStepWasWrittenLeavesNothing) {
 
 TEST(BrickSeries, AManifestWhoseStepWasReplacedOrRemovedIsRefused) {
     TempDir dir;
-    for (int t : {0, 1}) writeFile(dir.file("s" + std::to_string(t) + ".nrrd"), nrrd(16, 16, 16, t));
+    for (int t : {0, 1})
+        writeFile(dir.file("s" + std::to_string(t) + ".nrrd"), nrrd(16, 16, 16, t));
     ASSERT_EQ(runVmdsm("brick " + dir.file("s0.nrrd") + " " + dir.file("s1.nrrd") + " -o " +
                        dir.file("s.vmdsm")).status, 0);
     ASSERT_TRUE(TimeSeries::open(dir.file("s.vmdsm")).ok());
     // Step 1 bricked again from another input: the manifest no longer describes it.
-    ASSERT_EQ(runVmdsm("brick " + dir.file("s0.nrrd") + " -o " + dir.file("s.t0001.vmdsm")).status, 0);
+    ASSERT_EQ(
+        runVmdsm("brick " + dir.file("s0.nrrd") + " -o " + dir.file("s.t0001.vmdsm")).status, 0);
     auto ts = TimeSeries::open(dir.file("s.vmdsm"));
     ASSERT_FALSE(ts.ok());
     EXPECT_NE(ts.message().find("s.t0001.vmdsm is not the file this series was written with"),

@@ -2,10 +2,10 @@
 // manifest) over the real `vmdsm` program on a loopback cluster: a session whose frames change
 // the timestep renders each frame exactly as a one-process run over that step's own file, in
 // every DSM mode (page, object, replicated) and in one process, also with a worker killed in
-// the first frame (the others fill its bricks from each step's file), a timestep between two steps
-// shows the step before it, the CSV follows the steps rendered; `vmdsm render --timestep` of the
-// series equals the step file's image, in one process and over a cluster; a series whose step
-// file went missing is refused naming it. Images are compared as EXR (float RGB), exactly.
+// the first frame (the others fill its bricks from each step's file); a timestep between two
+// steps shows the step before it, the CSV follows the steps rendered; `vmdsm render --timestep`
+// of the series equals the step file's image, in one process and over a cluster; a series whose
+// step file went missing is refused naming it. Images are compared as EXR (float RGB), exactly.
 #include <gtest/gtest.h>
 
 #include <algorithm>

@@ -22,6 +22,7 @@
 
 #include "volume/importers/importers.h"
 #include "volume/importers/text_fields.h"
+#include "volume/series_inputs.h"  // naturalLess
 
 namespace vmdsm::volume {
 
@@ -169,31 +170,6 @@ Result<PageInfo> readPageInfo(const TiffFile& f, uint32_t page, bool multiPage) 
     }
     if (p.bufferBytes == 0) return fail(who, ": cannot compute the strip or tile size");
     return p;
-}
-
-// Digit runs compare by value, so slice2.tif sorts before slice10.tif; otherwise byte order.
-bool naturalLess(const std::string& a, const std::string& b) {
-    size_t i = 0, j = 0;
-    while (i < a.size() && j < b.size()) {
-        if (std::isdigit(uint8_t(a[i])) && std::isdigit(uint8_t(b[j]))) {
-            size_t i2 = i, j2 = j;
-            while (i2 < a.size() && a[i2] == '0') ++i2;
-            while (j2 < b.size() && b[j2] == '0') ++j2;
-            size_t ie = i2, je = j2;
-            while (ie < a.size() && std::isdigit(uint8_t(a[ie]))) ++ie;
-            while (je < b.size() && std::isdigit(uint8_t(b[je]))) ++je;
-            if (ie - i2 != je - j2) return ie - i2 < je - j2;
-            const int c = a.compare(i2, ie - i2, b, j2, je - j2);
-            if (c != 0) return c < 0;
-            i = ie;
-            j = je;
-        } else {
-            if (a[i] != b[j]) return uint8_t(a[i]) < uint8_t(b[j]);
-            ++i;
-            ++j;
-        }
-    }
-    return a.size() - i < b.size() - j || (a.size() - i == b.size() - j && a < b);
 }
 
 // One z-slice: a page of a file. Pages of one multi-page file are consecutive.
