@@ -219,8 +219,9 @@ def render(scene=None, *, dataset=None, threads=None, **fields):
     """Renders one frame on this machine and returns a Frame of NumPy arrays.
 
     scene     a dict with the fields of a scene file (docs/renderer.md: "isovalue", "surfaces",
-              "mode" ("isosurface" or "mip"), "camera", "image", "lights", "effects", "phong",
-              "depth_cue", "mip", "background", "method", "view", ...), a scene file's path, or
+              "mode" ("isosurface", "mip" or "dvr"), "camera", "image", "lights", "effects",
+              "phong", "depth_cue", "mip", "dvr", "transfer_function", "background", "method",
+              "view", ...), a scene file's path, or
               None for the defaults (`vmdsm render DATASET`: the camera framing the data, a
               headlight, Otsu's isovalue)
     dataset   a Dataset or a dataset file's path (else the scene's "dataset")

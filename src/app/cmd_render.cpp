@@ -49,7 +49,10 @@ struct RenderOptions {
     unsigned threads = 0;
     bool exr = false, noMacrocells = false, macrocells = false;
     std::vector<double> isovalues, colors, eye, target, up, background, mipWindow, mipColor,
-        depthCueColor;
+        depthCueColor, dvrWindow;
+    std::string transferFunction;  // a colour map's name or a JSON file
+    double dvrStep = 0, earlyTermination = 0;
+    bool dvrShading = false;
     std::vector<std::string> lights;
     double fov = 0, cameraHeight = 0, ambient = 0, diffuse = 0, specular = 0, shininess = 0,
            depthCueStart = 0, depthCueEnd = 0, depthCueStrength = 0, shadowBias = 0;
@@ -240,6 +243,49 @@ Status applyOverrides(const RenderOptions& o, render::Scene& s) {
     if (o.mode == "mip") {
         f.mode = render::Mode::kMip;
         f.effects = render::effect::kNone;
+    }
+    if (o.mode == "dvr") {
+        f.mode = render::Mode::kDvr;
+        f.effects = render::effect::kNone;
+    }
+    if (!o.dvrWindow.empty()) {
+        if (o.dvrWindow.size() != 2 || !(o.dvrWindow[1] > o.dvrWindow[0]))
+            return fail("--dvr-window: needs LO,HI with LO < HI");
+        f.dvr.lo = o.dvrWindow[0];
+        f.dvr.hi = o.dvrWindow[1];
+    }
+    if (o.has("--dvr-step")) f.dvr.step = o.dvrStep;
+    if (o.has("--early-termination")) f.dvr.earlyTermination = o.earlyTermination;
+    if (o.dvrShading) f.dvr.shading = true;
+    if (!o.transferFunction.empty()) {
+        // A colour map by name, else a JSON file holding the scene's "transfer_function" object.
+        const auto names = render::TransferFunction::presetNames();
+        Result<render::TransferFunction> tf = fail("");
+        if (std::find(names.begin(), names.end(), o.transferFunction) != names.end()) {
+            tf = render::TransferFunction::preset(o.transferFunction, "--transfer-function");
+        } else {
+            std::ifstream in(o.transferFunction, std::ios::binary);
+            if (!in)
+                return fail("--transfer-function: \"", o.transferFunction,
+                            "\" is neither a colour map (", [&] {
+                                std::string all;
+                                for (const std::string& n : names) all += (all.empty() ? "" : ", ") + n;
+                                return all;
+                            }(),
+                            ") nor a readable file: ", std::strerror(errno));
+            std::stringstream ss;
+            ss << in.rdbuf();
+            nlohmann::json j;
+            try {
+                j = nlohmann::json::parse(ss.str());
+            } catch (const std::exception& e) {
+                return fail(o.transferFunction, ": not valid JSON: ", e.what());
+            }
+            tf = render::TransferFunction::fromJson(j, o.transferFunction);
+        }
+        if (!tf) return tf.error();
+        f.mip.transfer = std::make_shared<const render::TransferFunction>(std::move(*tf));
+        f.dvr.transfer = f.mip.transfer;
     }
     return Status::Ok();
 }
@@ -493,8 +539,10 @@ void addRenderCommand(CLI::App& app, int& exitCode) {
     cmd->add_option("--threads", o->threads, "Render threads (default: cores, at most 8)")
         ->check(CLI::Range(1, 256));
     auto* what = "What to draw";
-    cmd->add_option("--mode", o->mode, "isosurface | mip (default: the scene's, else isosurface)")
-        ->check(CLI::IsMember({"isosurface", "mip"}))->group(what);
+    cmd->add_option("--mode", o->mode,
+                    "isosurface | mip | dvr (direct volume rendering; default: the scene's, else "
+                    "isosurface)")
+        ->check(CLI::IsMember({"isosurface", "mip", "dvr"}))->group(what);
     cmd->add_option("--isovalue", o->isovalues,
                     "Isovalue(s), comma separated (replace the scene's; default: Otsu's threshold "
                     "of the data)")
@@ -507,6 +555,21 @@ void addRenderCommand(CLI::App& app, int& exitCode) {
         ->delimiter(',')->group(what);
     cmd->add_option("--mip-color", o->mipColor, "MIP: colour r,g,b of the window's top")
         ->delimiter(',')->group(what);
+    cmd->add_option("--transfer-function", o->transferFunction,
+                    "MIP and DVR: a colour map (grayscale, viridis, inferno, plasma, cool-warm, "
+                    "hot, jet) or a JSON file of the scene's transfer_function object")
+        ->group(what);
+    cmd->add_option("--dvr-window", o->dvrWindow,
+                    "DVR: value window LO,HI the transfer function spans (default: the data range)")
+        ->delimiter(',')->group(what);
+    cmd->add_option("--dvr-step", o->dvrStep, "DVR: sample spacing in voxels (default 0.5)")
+        ->check(CLI::Range(0.01, 8.0))->group(what);
+    cmd->add_option("--early-termination", o->earlyTermination,
+                    "DVR: stop a ray at this opacity (default 0.99; 1: never)")
+        ->check(CLI::Range(0.0, 1.0))->group(what);
+    cmd->add_flag("--dvr-shading", o->dvrShading,
+                  "DVR: light each sample by its gradient (Lambert, the scene's lights)")
+        ->group(what);
     cmd->add_option("--method", o->method,
                     "Intersection: exact | exact-float | reference | neubauer:K | linear | "
                     "sampled:DT (default: the scene's, else exact)")->group(what);

@@ -43,7 +43,7 @@ py::dict resolvedScene(const nlohmann::json& given, const render::Scene& scene,
                        const render::FrameSpec& f) {
     nlohmann::json j = given;
     j["dataset"] = scene.dataset;
-    j["mode"] = f.mode == render::Mode::kMip ? "mip" : "isosurface";
+    j["mode"] = f.mode == render::Mode::kMip ? "mip" : f.mode == render::Mode::kDvr ? "dvr" : "isosurface";
     j.erase("isovalue");
     j.erase("surfaces");
     if (f.mode == render::Mode::kIsosurface) {

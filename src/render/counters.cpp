@@ -21,6 +21,7 @@ std::string RenderCounters::toString() const {
     line("load_cells_calls", loadCellsCalls);
     line("root_iterations", rootIterations);
     line("degenerate_normals", degenerateNormals);
+    line("samples", samples);
     return s;
 }
 

@@ -24,6 +24,7 @@ struct RenderCounters {
     uint64_t loadCellsCalls = 0;     // ... and loadCells (Access Many, batched policies)
     uint64_t rootIterations = 0;     // refinement iterations of the exact methods
     uint64_t degenerateNormals = 0;  // hits where the gradient vanished (normal faces the ray)
+    uint64_t samples = 0;            // DVR: samples classified through the transfer function
 
     RenderCounters& operator+=(const RenderCounters& o) {
         primaryRays += o.primaryRays;
@@ -37,6 +38,7 @@ struct RenderCounters {
         loadCellsCalls += o.loadCellsCalls;
         rootIterations += o.rootIterations;
         degenerateNormals += o.degenerateNormals;
+        samples += o.samples;
         return *this;
     }
     bool operator==(const RenderCounters&) const = default;

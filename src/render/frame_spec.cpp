@@ -1,5 +1,7 @@
 #include "render/frame_spec.h"
 
+#include "render/dvr.h"
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -28,6 +30,7 @@ Status checkColor(const Vec3& c, const std::string& field) {
 
 std::string effectsName(Effects e) {
     if (e & effect::kMip) return "mip";
+    if (e & effect::kDvr) return (e & effect::kGradientShading) ? "dvr+shading" : "dvr";
     std::string s = "lambertian";
     if (e & effect::kPhong) s += "+phong";
     if (e & effect::kShadows) s += "+shadows";
@@ -92,9 +95,21 @@ Result<FrameContext> FrameContext::create(const FrameSpec& spec, const VolumeVie
         return fail("image.tile: ", spec.tileSize, " must be in 1..4096 pixels");
     if (!validEffects(spec.allEffects()))
         return fail("effects: mip is its own mode and takes no other effect");
-    if (spec.mode == Mode::kMip && spec.effects != 0)
-        return fail("effects: ", effectsName(spec.effects).substr(11),
-                    " do not apply to mode \"mip\" (only to isosurfaces)");
+    if (spec.mode != Mode::kIsosurface && spec.effects != 0)
+        return fail("effects: ", effectsName(spec.effects).substr(11), " do not apply to mode \"",
+                    spec.mode == Mode::kMip ? "mip" : "dvr", "\" (only to isosurfaces",
+                    spec.mode == Mode::kDvr ? "; dvr.shading lights the samples" : "", ")");
+    if (spec.mode == Mode::kDvr) {
+        const DvrParams& d = spec.dvr;
+        if (!(d.step >= 0.01 && d.step <= 8))
+            return fail("dvr.step: ", num(d.step), " voxels must be in [0.01, 8]");
+        if (!(d.unitDistance > 0 && d.unitDistance <= 1e6))
+            return fail("dvr.unit_distance: ", num(d.unitDistance), " voxels must be in (0, 1e6]");
+        if (!(d.earlyTermination > 0 && d.earlyTermination <= 1))
+            return fail("dvr.early_termination: ", num(d.earlyTermination), " must be in (0, 1]");
+        if (d.hi > d.lo && !(std::isfinite(d.lo) && std::isfinite(d.hi)))
+            return fail("dvr.window: must be finite");
+    }
     if (spec.mode == Mode::kIsosurface) {
         if (spec.surfaces.empty()) return fail("surfaces: at least one isovalue is needed");
         if (spec.surfaces.size() > size_t(kMaxSurfaces))
@@ -172,6 +187,20 @@ Result<FrameContext> FrameContext::create(const FrameSpec& spec, const VolumeVie
         c.mipHi_ = volume.valueMax > volume.valueMin ? volume.valueMax : volume.valueMin + 1;
     }
     if (spec.mode == Mode::kMip) VMDSM_TRY(checkColor(spec.mip.color, "mip.color"));
+    if (spec.mode == Mode::kDvr) {
+        const DvrParams& d = spec.dvr;
+        double wlo = volume.valueMin, whi = volume.valueMax > wlo ? volume.valueMax : wlo + 1;
+        if (d.hi > d.lo) wlo = d.lo, whi = d.hi;
+        std::shared_ptr<const TransferFunction> tf = d.transfer;
+        if (!tf) {
+            auto ramp = TransferFunction::fromPoints(
+                {TfPoint{0, Vec3(0.0), 0.0}, TfPoint{1, Vec3(1.0), 0.1}}, "dvr default ramp");
+            if (!ramp) return ramp.error();
+            tf = std::make_shared<const TransferFunction>(std::move(*ramp));
+        }
+        c.dvr_ = std::make_shared<const DvrTable>(std::move(tf), wlo, whi, d.step, d.unitDistance,
+                                                  d.earlyTermination);
+    }
     double minSpacing = std::min({volume.spacing[0], volume.spacing[1], volume.spacing[2]});
     c.shadowBiasWorld_ = spec.shadowBias * minSpacing;
     return c;

@@ -7,7 +7,7 @@
 // Effects are a bitmask. The tile renderer is specialised at compile time for the set enabled
 // (tile_renderer.h dispatches once per frame), so a disabled effect costs nothing: no shadow ray
 // is ever cast when kShadows is off. Lambertian shading is the base of isosurface mode and
-// always on; kMip is its own mode and excludes the others.
+// always on; kMip and kDvr are modes of their own and exclude the surface effects.
 //
 // The region rendered is the grid's box of voxels [origin, origin + grid.volumeDims()) of a
 // possibly larger volume; the access policy is addressed in global voxel coordinates. Usually
@@ -34,6 +34,8 @@
 
 namespace vmdsm::render {
 
+class DvrTable;  // render/dvr.h
+
 using Effects = uint32_t;
 namespace effect {
 inline constexpr Effects kNone = 0;
@@ -41,11 +43,17 @@ inline constexpr Effects kPhong = 1u << 0;     // specular highlights (Phong ref
 inline constexpr Effects kShadows = 1u << 1;   // hard shadows: one shadow ray per light facing
 inline constexpr Effects kDepthCue = 1u << 2;  // blend towards a cue colour with distance
 inline constexpr Effects kMip = 1u << 3;       // maximum intensity projection (its own mode)
+inline constexpr Effects kDvr = 1u << 4;       // direct volume rendering (its own mode)
+inline constexpr Effects kGradientShading = 1u << 5;  // DVR: samples lit by their gradient
 inline constexpr Effects kAllSurface = kPhong | kShadows | kDepthCue;
 }  // namespace effect
-// True for the sets the renderer is specialised for: any subset of kAllSurface, or kMip alone.
-constexpr bool validEffects(Effects e) { return e == effect::kMip || (e & ~effect::kAllSurface) == 0; }
-std::string effectsName(Effects e);  // "lambertian+phong+shadows", "mip"
+// True for the sets the renderer is specialised for: any subset of kAllSurface, kMip alone, or
+// kDvr with or without kGradientShading.
+constexpr bool validEffects(Effects e) {
+    return e == effect::kMip || e == effect::kDvr || e == (effect::kDvr | effect::kGradientShading) ||
+           (e & ~effect::kAllSurface) == 0;
+}
+std::string effectsName(Effects e);  // "lambertian+phong+shadows", "mip", "dvr+shading"
 
 enum class View {
     kShaded,       // the scene's shading
@@ -94,7 +102,18 @@ struct MipParams {
     std::shared_ptr<const TransferFunction> transfer;
 };
 
-enum class Mode { kIsosurface, kMip };
+// Direct volume rendering (render/dvr.h): emission–absorption through the transfer function.
+struct DvrParams {
+    double lo = 0, hi = -1;  // value window mapped to the transfer function's [0, 1]; hi < lo: data range
+    // Shared and immutable; null: a grayscale ramp whose opacity rises from 0 to 0.1 per voxel.
+    std::shared_ptr<const TransferFunction> transfer;
+    double step = 0.5;              // sample spacing along the ray, in voxels [0.01, 8]
+    double unitDistance = 1.0;      // the transfer function's opacity is per this many voxels
+    double earlyTermination = 0.99; // stop a ray once its opacity reaches this; 1: never
+    bool shading = false;           // light each sample by its gradient (Lambert, the frame's lights)
+};
+
+enum class Mode { kIsosurface, kMip, kDvr };
 
 struct FrameSpec {
     CameraSpec camera;
@@ -109,6 +128,7 @@ struct FrameSpec {
     PhongParams phong;
     DepthCueParams depthCue;
     MipParams mip;
+    DvrParams dvr;
     Vec3 background{0.08, 0.08, 0.1};
     Method method;
     View view = View::kShaded;
@@ -120,7 +140,11 @@ struct FrameSpec {
     // Where in each pixel the primary ray goes: (0.5, 0.5) is the centre. Jitter tests move it.
     double pixelOffsetX = 0.5, pixelOffsetY = 0.5;
 
-    Effects allEffects() const { return mode == Mode::kMip ? effect::kMip : effects; }
+    Effects allEffects() const {
+        if (mode == Mode::kMip) return effect::kMip;
+        if (mode == Mode::kDvr) return effect::kDvr | (dvr.shading ? effect::kGradientShading : 0);
+        return effects;
+    }
 };
 
 struct VolumeView {
@@ -174,6 +198,8 @@ public:
     double mipLo() const { return mipLo_; }
     double mipHi() const { return mipHi_; }
     double shadowBiasWorld() const { return shadowBiasWorld_; }
+    // DVR frames: the transfer function's table (null in the other modes).
+    const DvrTable* dvr() const { return dvr_.get(); }
 
 private:
     FrameSpec spec_;
@@ -185,6 +211,7 @@ private:
     Vec3 cueColor_{0.0};
     double mipLo_ = 0, mipHi_ = 1;
     double shadowBiasWorld_ = 0.05;
+    std::shared_ptr<const DvrTable> dvr_;
 };
 
 }  // namespace vmdsm::render

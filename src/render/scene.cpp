@@ -85,7 +85,7 @@ Status parseInto(const json& j, Scene& s) {
     Reader r;
     VMDSM_TRY(r.keys(j, "",
                      {"description", "dataset", "mode", "isovalue", "surfaces", "camera", "image",
-                      "lights", "ambient", "diffuse", "effects", "phong", "depth_cue", "mip",
+                      "lights", "ambient", "diffuse", "effects", "phong", "depth_cue", "mip", "dvr",
                       "transfer_function", "background", "method", "view", "macrocells", "packets",
                       "shadow_bias"}));
     FrameSpec& f = s.frame;
@@ -97,7 +97,8 @@ Status parseInto(const json& j, Scene& s) {
     VMDSM_TRY(r.string(j, "mode", "", mode));
     if (mode == "isosurface") f.mode = Mode::kIsosurface;
     else if (mode == "mip") f.mode = Mode::kMip;
-    else return fail("mode: unknown mode \"", mode, "\" (known: isosurface, mip)");
+    else if (mode == "dvr") f.mode = Mode::kDvr;
+    else return fail("mode: unknown mode \"", mode, "\" (known: isosurface, mip, dvr)");
 
     f.surfaces.clear();
     s.isoFields.clear();
@@ -210,10 +211,29 @@ Status parseInto(const json& j, Scene& s) {
         }
         VMDSM_TRY(r.vec3(m, "color", "mip", f.mip.color));
     }
+    if (j.contains("dvr")) {
+        const json& d = j["dvr"];
+        VMDSM_TRY(r.keys(d, "dvr", {"window", "step", "unit_distance", "early_termination", "shading"}));
+        if (d.contains("window")) {
+            const json& w = d["window"];
+            if (!w.is_array() || w.size() != 2 || !w[0].is_number() || !w[1].is_number())
+                return fail("dvr.window: must be [lo, hi]");
+            f.dvr.lo = w[0].get<double>();
+            f.dvr.hi = w[1].get<double>();
+            if (!(f.dvr.hi > f.dvr.lo) || !std::isfinite(f.dvr.lo) || !std::isfinite(f.dvr.hi))
+                return fail("dvr.window: [", f.dvr.lo, ", ", f.dvr.hi, "] must have lo < hi");
+        }
+        VMDSM_TRY(r.number(d, "step", "dvr", f.dvr.step));
+        VMDSM_TRY(r.number(d, "unit_distance", "dvr", f.dvr.unitDistance));
+        VMDSM_TRY(r.number(d, "early_termination", "dvr", f.dvr.earlyTermination));
+        VMDSM_TRY(r.boolean(d, "shading", "dvr", f.dvr.shading));
+    }
     if (j.contains("transfer_function")) {
         auto tf = TransferFunction::fromJson(j["transfer_function"], "transfer_function");
         if (!tf) return tf.error();
+        // One transfer function serves the MIP's colours and DVR's classification.
         f.mip.transfer = std::make_shared<const TransferFunction>(std::move(*tf));
+        f.dvr.transfer = f.mip.transfer;
     }
     VMDSM_TRY(r.vec3(j, "background", "", f.background));
     if (j.contains("method")) {
@@ -253,7 +273,8 @@ std::string sceneFileHelp() {
     return R"(Scene file: JSON, e.g. {"dataset": "bonsai.vmdsm", "isovalue": 40}. Every key is checked: an
 unknown key, a wrong type or a bad value is an error naming the file and the field, exit status 1.
   dataset      bricked volume (vmdsm brick, vmdsm gen); relative to the scene file's directory
-  mode         "isosurface" (default) or "mip" (maximum intensity projection)
+  mode         "isosurface" (default), "mip" (maximum intensity projection) or "dvr" (direct
+               volume rendering: emission-absorption through the transfer function)
   isovalue     one number, or "surfaces": [{"isovalue": 40, "color": [r, g, b]}, ...] (up to 8);
                each must lie in the dataset's value range (vmdsm info)
   camera       {"projection": "perspective"|"orthographic", "eye", "target", "up", "fovy" (vertical,
@@ -267,10 +288,13 @@ unknown key, a wrong type or a bad value is an error naming the file and the fie
   phong        {"specular": 0.4, "shininess": 32}
   depth_cue    {"start", "end" (world distances), "strength": 0.75, "color" (the background)}
   mip          {"window": [lo, hi] (the data range), "color"}
-  transfer_function  the MIP's colours over its window: {"colormap": "viridis"} (grayscale,
-               viridis, inferno, plasma, cool-warm, hot, jet) or {"points": [[x, r, g, b, opacity],
-               ...]} (x from 0 to 1, increasing), optional "opacity": [[x, a], ...]; the colour
-               is composited over the background by the opacity
+  dvr          {"window": [lo, hi] (the data range), "step": 0.5 (voxels), "unit_distance": 1
+               (voxels the opacity is per), "early_termination": 0.99, "shading": false}
+  transfer_function  colour and opacity over the MIP's or DVR's window: {"colormap": "viridis"}
+               (grayscale, viridis, inferno, plasma, cool-warm, hot, jet) or {"points": [[x, r, g,
+               b, opacity], ...]} (x from 0 to 1, increasing), optional "opacity": [[x, a], ...];
+               MIP composites the colour over the background by the opacity; DVR's default is a
+               grayscale ramp with opacity 0 to 0.1 per voxel
   ambient 0.15, diffuse 0.85, background [r, g, b], shadow_bias 0.05 (voxels), macrocells true,
   method       "exact" (default), "exact-float", "reference", "neubauer:K", "linear", "sampled:DT"
   view         "shaded" (default), "normal", "tiles", "bricks", "tiles+bricks" (paper Figure 6)

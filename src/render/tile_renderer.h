@@ -113,6 +113,41 @@ template <volume::VoxelAccess A, Effects E>
 struct TileKernel {
     static_assert(validEffects(E));
     static constexpr bool kMip = (E & effect::kMip) != 0;
+    static constexpr bool kDvr = (E & effect::kDvr) != 0;
+
+    // DVR's sample shading (dvrCell): Lambert by the gradient with the frame's lights, two-sided,
+    // when E has kGradientShading; else the transfer function's colour as it is.
+    struct DvrShade {
+        static constexpr bool kShade = (E & effect::kGradientShading) != 0;
+        const FrameContext& f;
+        Vec3 operator()(const double c[8], const double p[3], const CellStep& st,
+                        const Vec3& color) const {
+            double g[3];
+            trilinearGradient(c, p, g);
+            const std::array<double, 3>& sp = f.volume().spacing;
+            const Vec3 gw(g[0] / sp[0], g[1] / sp[1], g[2] / sp[2]);
+            const double len = std::sqrt(gw.x * gw.x + gw.y * gw.y + gw.z * gw.z);
+            const FrameSpec& spec = f.spec();
+            if (!(len > 1e-12)) return color * (spec.ambient + spec.diffuse);  // flat: fully lit
+            const Vec3 n = -gw / len;
+            const volume::Dims3& o = f.volume().origin;
+            const Vec3 pos((double(o[0]) + double(st.cell[0]) + p[0]) * sp[0],
+                           (double(o[1]) + double(st.cell[1]) + p[1]) * sp[1],
+                           (double(o[2]) + double(st.cell[2]) + p[2]) * sp[2]);
+            Vec3 light = Vec3(spec.ambient);
+            for (const FrameContext::LightVec& l : f.lights()) {
+                Vec3 L = l.dir;
+                if (l.type == LightType::kPoint) {
+                    const Vec3 v = l.pos - pos;
+                    const double d = std::sqrt(v.x * v.x + v.y * v.y + v.z * v.z);
+                    if (!(d > 0)) continue;
+                    L = v / d;
+                }
+                light += l.radiance * (spec.diffuse * std::abs(n.x * L.x + n.y * L.y + n.z * L.z));
+            }
+            return color * light;
+        }
+    };
 
     static void renderTile(TileRenderer<A>& r, const Tile& tile, Framebuffer& out) {
         const int x0 = std::max(tile.x0, out.originX()), x1 = std::min(tile.x1, out.originX() + out.width());
@@ -206,7 +241,26 @@ struct TileKernel {
         const bool bricksView = spec.view == View::kBricks || spec.view == View::kTilesBricks;
         const double tileLight = tilesView ? tileBrightness(tile.tx, tile.ty) : 1.0;
 
-        if constexpr (kMip) {
+        if constexpr (kDvr) {
+            DvrShade shade{f};
+            auto acc = r.traverser_.composite(ray, shade);
+            if (!acc) return px;
+            if (acc->alpha > 0) {
+                ++r.counters_.hits;
+                px.depth = acc->tFirst;
+                px.value = float(acc->valueFirst);
+                px.surface = 0;
+            }
+            Vec3 c = acc->color + spec.background * (1.0 - acc->alpha);
+            if (bricksView && acc->alpha > 0) {
+                const Vec3 at = ray.origin + ray.dir * acc->tFirst;
+                const std::array<double, 3>& sp = f.volume().spacing;
+                c = brickHueAt(f, Vec3(at.x / sp[0], at.y / sp[1], at.z / sp[2])) * acc->alpha +
+                    spec.background * (1.0 - acc->alpha);
+            }
+            setColor(px, clampColor(c * tileLight));
+            return px;
+        } else if constexpr (kMip) {
             auto m = r.traverser_.maximum(ray);
             if (!m) return px;
             ++r.counters_.hits;
@@ -309,6 +363,8 @@ void TileRenderer<A>::setFrame(const FrameContext& frame) {
         case kShadows | kDepthCue: bind<kShadows | kDepthCue>(); break;
         case kPhong | kShadows | kDepthCue: bind<kPhong | kShadows | kDepthCue>(); break;
         case kMip: bind<kMip>(); break;
+        case kDvr: bind<kDvr>(); break;
+        case kDvr | kGradientShading: bind<kDvr | kGradientShading>(); break;
         default: bind<kNone>(); break;  // FrameContext::create rejects other sets
     }
 }

@@ -1,7 +1,8 @@
 // Traverser: walks one ray through the macrocell hierarchy and the cells of a region and finds
-// where it crosses the isosurfaces (or, for MIP, the maximum along it). Paper §3: "Rays traverse
-// the hierarchy first, using an incremental grid walking algorithm at each level"; the ray
-// descends into a macrocell only where it may hold a crossing, then walks that macrocell's cells.
+// where it crosses the isosurfaces (for MIP, the maximum along it; for DVR, the composite of its
+// samples, render/dvr.h). Paper §3: "Rays traverse the hierarchy first, using an incremental
+// grid walking algorithm at each level"; the ray descends into a macrocell only where it may hold
+// a crossing, then walks that macrocell's cells.
 //
 // The walk at every level is one incremental 3D DDA (GridDDA, grid_dda.h, after pbrt's DDA
 // iterator; it says what makes the walk watertight). Each cell the walk reaches goes to the cell
@@ -44,6 +45,7 @@
 #include "render/cell_intersect.h"
 #include "render/cell_solver.h"
 #include "render/counters.h"
+#include "render/dvr.h"
 #include "render/frame_spec.h"
 #include "render/grid_dda.h"
 #include "render/method.h"
@@ -85,6 +87,7 @@ struct TraversalSetup {
     // MIP: skip macrocells and cells whose max cannot beat the running max (the default). false
     // evaluates every cell the walk reaches: the exhaustive reference the tests compare with.
     bool mipSkips = true;
+    const DvrTable* dvr = nullptr;  // DVR frames: the transfer function's table (not owned)
 
     static TraversalSetup from(const FrameContext& frame);
     static TraversalSetup make(const VolumeView& volume, const std::vector<double>& isovalues,
@@ -134,6 +137,12 @@ public:
     std::optional<MipSample> maximum(const Ray& ray, double tmin = 0,
                                      double tmax = std::numeric_limits<double>::infinity());
 
+    // DVR: the ray's samples inside the region composited front to back (render/dvr.h), with
+    // the setup's DvrTable (which must be set). `shade` is a callable with a static constexpr
+    // bool kShade, called as dvrCell says. nullopt when the ray misses the region.
+    template <class Shade>
+    std::optional<DvrAccum> composite(const Ray& ray, Shade& shade);
+
 private:
     static constexpr double kInf = std::numeric_limits<double>::infinity();
 
@@ -164,18 +173,22 @@ private:
     // voxel read): a skipped macrocell or a uniform cell implies it, a cell spanning the isovalue
     // evaluates f at its entry point.
 
+    // What a walk looks for: the surfaces' crossings, the maximum, or the DVR composite.
+    enum class Walk { kSurface, kMip, kDvr };
     // MIP: `mipCap` is the max of the macrocell being walked (+inf: the whole region). Once the
     // running max reaches it, nothing later inside can beat it (every cell's value is clamped to
     // its corner range, within the macrocell's), so the walk of that macrocell ends there. For
-    // MIP the return value means only that; for isosurfaces it means the ray stopped.
-    template <bool kMip, class F>
+    // MIP the return value means only that; for isosurfaces it means the ray stopped, for DVR
+    // that it is opaque enough to stop. DVR skips every macrocell and cell whose value range
+    // has zero opacity (DvrTable::visible).
+    template <Walk W, class F>
     bool walkLevel(int level, const int64_t lo[3], const int64_t hi[3], double t0,
                    const double p0[3], double t1, F& on, double mipCap = kInf);
-    template <bool kMip, class F>
+    template <Walk W, class F>
     bool walkCells(const int64_t lo[3], const int64_t hi[3], double t0, const double p0[3],
                    double t1, F& on, double mipCap = kInf);
     // Inlined into the cell walk: it runs once per cell.
-    template <bool kMip, class F>
+    template <Walk W, class F>
     [[gnu::always_inline]] bool processCell(const CellStep& st, const volume::CellCorners& cc,
                                             F& on);
     template <class F>
@@ -221,6 +234,7 @@ private:
     RaySides sides_;
     SampledSolver sampled_;  // the sampled method's chain of samples
     MipBest mip_;
+    DvrAccum dvr_;
 };
 
 // ---- implementation ------------------------------------------------------------------------
@@ -244,8 +258,10 @@ inline TraversalSetup TraversalSetup::make(const VolumeView& volume,
 inline TraversalSetup TraversalSetup::from(const FrameContext& frame) {
     std::vector<double> iso;
     for (const Surface& s : frame.spec().surfaces) iso.push_back(s.isovalue);
-    if (frame.spec().mode == Mode::kMip) iso.clear();
-    return make(frame.volume(), iso, frame.spec().method, frame.spec().useMacrocells);
+    if (frame.spec().mode != Mode::kIsosurface) iso.clear();
+    TraversalSetup s = make(frame.volume(), iso, frame.spec().method, frame.spec().useMacrocells);
+    s.dvr = frame.dvr();
+    return s;
 }
 
 template <volume::VoxelAccess A>
@@ -325,10 +341,10 @@ void Traverser<A>::crossings(const Ray& ray, double tmin, double tmax, F&& on) {
         const int top = setup_.grid->numLevels() - 1;
         const volume::Dims3& td = setup_.grid->dims(top);
         const int64_t hi[3] = {int64_t(td[0]) - 1, int64_t(td[1]) - 1, int64_t(td[2]) - 1};
-        stopped = walkLevel<false>(top, zero, hi, 0.0, ray_.o, tEnd_, on);
+        stopped = walkLevel<Walk::kSurface>(top, zero, hi, 0.0, ray_.o, tEnd_, on);
     } else {
         const int64_t hi[3] = {ray_.nCells[0] - 1, ray_.nCells[1] - 1, ray_.nCells[2] - 1};
-        stopped = walkCells<false>(zero, hi, 0.0, ray_.o, tEnd_, on);
+        stopped = walkCells<Walk::kSurface>(zero, hi, 0.0, ray_.o, tEnd_, on);
     }
     (void)stopped;
 }
@@ -344,10 +360,10 @@ std::optional<MipSample> Traverser<A>::maximum(const Ray& ray, double tmin, doub
         const int top = setup_.grid->numLevels() - 1;
         const volume::Dims3& td = setup_.grid->dims(top);
         const int64_t hi[3] = {int64_t(td[0]) - 1, int64_t(td[1]) - 1, int64_t(td[2]) - 1};
-        none = walkLevel<true>(top, zero, hi, 0.0, ray_.o, tEnd_, on);
+        none = walkLevel<Walk::kMip>(top, zero, hi, 0.0, ray_.o, tEnd_, on);
     } else {
         const int64_t hi[3] = {ray_.nCells[0] - 1, ray_.nCells[1] - 1, ray_.nCells[2] - 1};
-        none = walkCells<true>(zero, hi, 0.0, ray_.o, tEnd_, on);
+        none = walkCells<Walk::kMip>(zero, hi, 0.0, ray_.o, tEnd_, on);
     }
     (void)none;
     if (!(mip_.value > -kInf)) return std::nullopt;
@@ -355,9 +371,35 @@ std::optional<MipSample> Traverser<A>::maximum(const Ray& ray, double tmin, doub
 }
 
 template <volume::VoxelAccess A>
-template <bool kMip, class F>
+template <class Shade>
+std::optional<DvrAccum> Traverser<A>::composite(const Ray& ray, Shade& shade) {
+    if (!setup_.dvr || !begin(ray, 0.0, kInf)) return std::nullopt;
+    const double dl =
+        std::sqrt(ray_.d[0] * ray_.d[0] + ray_.d[1] * ray_.d[1] + ray_.d[2] * ray_.d[2]);
+    dvr_.start(setup_.dvr->step() / dl);
+    const int64_t zero[3] = {0, 0, 0};
+    bool opaque;
+    if (setup_.useMacrocells) {
+        const int top = setup_.grid->numLevels() - 1;
+        const volume::Dims3& td = setup_.grid->dims(top);
+        const int64_t hi[3] = {int64_t(td[0]) - 1, int64_t(td[1]) - 1, int64_t(td[2]) - 1};
+        opaque = walkLevel<Walk::kDvr>(top, zero, hi, 0.0, ray_.o, tEnd_, shade);
+    } else {
+        const int64_t hi[3] = {ray_.nCells[0] - 1, ray_.nCells[1] - 1, ray_.nCells[2] - 1};
+        opaque = walkCells<Walk::kDvr>(zero, hi, 0.0, ray_.o, tEnd_, shade);
+    }
+    (void)opaque;
+    counters_.samples += dvr_.samples;
+    DvrAccum out = dvr_;
+    out.tFirst += tBase_;
+    return out;
+}
+
+template <volume::VoxelAccess A>
+template <typename Traverser<A>::Walk W, class F>
 bool Traverser<A>::walkLevel(int level, const int64_t lo[3], const int64_t hi[3], double t0,
                              const double p0[3], double t1, F& on, double mipCap) {
+    constexpr bool kMip = W == Walk::kMip;
     const int64_t cs = int64_t(setup_.grid->cellsPer(level));
     GridDDA dda(ray_, cs, lo, hi, t0, p0, t1);
     while (const std::optional<DdaStep> s = dda.next()) {
@@ -367,12 +409,17 @@ bool Traverser<A>::walkLevel(int level, const int64_t lo[3], const int64_t hi[3]
         const volume::MinMax& mm =
             setup_.grid->at(level, uint64_t(idx[0]), uint64_t(idx[1]), uint64_t(idx[2]));
         ++counters_.macrocellsVisited;
-        const bool active =
-            kMip ? !setup_.mipSkips || double(mm.max) > mip_.value : isoActive(mm);
+        bool active;
+        if constexpr (kMip)
+            active = !setup_.mipSkips || double(mm.max) > mip_.value;
+        else if constexpr (W == Walk::kDvr)
+            active = setup_.dvr->visible(double(mm.min), double(mm.max));
+        else
+            active = isoActive(mm);
         if (!active) {
             ++counters_.macrocellsSkipped;
             sampled_.breakChain();
-            if constexpr (!kMip)
+            if constexpr (W == Walk::kSurface)
                 if (skippedCrossing(mm, s->t0, s->p0, on)) return true;
             continue;
         }
@@ -383,8 +430,8 @@ bool Traverser<A>::walkLevel(int level, const int64_t lo[3], const int64_t hi[3]
                 chi[a] = std::min(idx[a] * cs + cs, ray_.nCells[a]) - 1;
             }
             if constexpr (kMip)
-                walkCells<kMip>(clo, chi, s->t0, s->p0, s->t1, on, double(mm.max));
-            else if (walkCells<kMip>(clo, chi, s->t0, s->p0, s->t1, on))
+                walkCells<W>(clo, chi, s->t0, s->p0, s->t1, on, double(mm.max));
+            else if (walkCells<W>(clo, chi, s->t0, s->p0, s->t1, on))
                 return true;
             continue;
         }
@@ -395,17 +442,18 @@ bool Traverser<A>::walkLevel(int level, const int64_t lo[3], const int64_t hi[3]
             chi[a] = std::min(idx[a] * g + g, int64_t(cd[a])) - 1;
         }
         if constexpr (kMip)
-            walkLevel<kMip>(level - 1, clo, chi, s->t0, s->p0, s->t1, on, double(mm.max));
-        else if (walkLevel<kMip>(level - 1, clo, chi, s->t0, s->p0, s->t1, on))
+            walkLevel<W>(level - 1, clo, chi, s->t0, s->p0, s->t1, on, double(mm.max));
+        else if (walkLevel<W>(level - 1, clo, chi, s->t0, s->p0, s->t1, on))
             return true;
     }
     return false;
 }
 
 template <volume::VoxelAccess A>
-template <bool kMip, class F>
+template <typename Traverser<A>::Walk W, class F>
 bool Traverser<A>::walkCells(const int64_t lo[3], const int64_t hi[3], double t0,
                              const double p0[3], double t1, F& on, double mipCap) {
+    constexpr bool kMip = W == Walk::kMip;
     constexpr bool kSegments = volume::SegmentAccess<A>;  // volume/voxel_access.h
     GridDDA dda(ray_, 1, lo, hi, t0, p0, t1);
     if constexpr (!A::kBatched || kSegments) {
@@ -417,7 +465,7 @@ bool Traverser<A>::walkCells(const int64_t lo[3], const int64_t hi[3], double t0
         while (const std::optional<DdaStep> s = dda.next()) {
             volume::CellCorners cc;
             load(s->cell, cc);
-            if (processCell<kMip>(CellStep::from(*s), cc, on) ||
+            if (processCell<W>(CellStep::from(*s), cc, on) ||
                 (kMip && mip_.value >= mipCap && setup_.mipSkips)) {
                 stopped = true;
                 break;
@@ -435,7 +483,7 @@ bool Traverser<A>::walkCells(const int64_t lo[3], const int64_t hi[3], double t0
             ++counters_.loadCellsCalls;
             counters_.voxelReads += 8 * n;
             for (size_t j = 0; j < n; ++j)
-                if (processCell<kMip>(scratch_.steps[j], scratch_.corners[j], on) ||
+                if (processCell<W>(scratch_.steps[j], scratch_.corners[j], on) ||
                     (kMip && mip_.value >= mipCap && setup_.mipSkips))
                     return true;
             return false;
@@ -457,12 +505,14 @@ bool Traverser<A>::walkCells(const int64_t lo[3], const int64_t hi[3], double t0
 }
 
 template <volume::VoxelAccess A>
-template <bool kMip, class F>
+template <typename Traverser<A>::Walk W, class F>
 [[gnu::always_inline]] inline bool Traverser<A>::processCell(const CellStep& st, const volume::CellCorners& cc, F& on) {
     ++counters_.cellsVisited;
-    if constexpr (kMip) {
+    if constexpr (W == Walk::kMip) {
         mipCell(st, cc, ray_.d, setup_.origin, mip_, setup_.mipSkips);
         return false;
+    } else if constexpr (W == Walk::kDvr) {
+        return dvrCell<std::decay_t<F>::kShade>(st, cc, ray_.d, *setup_.dvr, dvr_, on);
     } else {
         Sink<F> sink{*this, on};
         switch (setup_.method.kind) {

@@ -129,7 +129,7 @@ TEST(Scene, BadInputNamesTheField) {
     expectError(R"({"isovalue": 1, "method": "cardano"})", "method: unknown method \"cardano\"");
     expectError(R"({"isovalue": 1, "method": "sampled:0"})", "method: sampled:0");
     expectError(R"({"isovalue": 1, "view": "wireframe"})", "view: unknown view");
-    expectError(R"({"isovalue": 1, "mode": "dvr"})", "mode: unknown mode \"dvr\"");
+    expectError(R"({"isovalue": 1, "mode": "volume"})", "mode: unknown mode \"volume\" (known: isosurface, mip, dvr)");
     expectError(R"({"isovalue": 1, "macrocells": 1})", "macrocells: must be true or false");
     expectError(R"({"isovalue": 1, "packets": "on"})", "packets: must be true or false");
     expectError(R"({"mode": "mip", "mip": {"window": [5, 5]}})", "mip.window");
