@@ -51,6 +51,7 @@ struct RenderOptions {
     std::vector<double> isovalues, colors, eye, target, up, background, mipWindow, mipColor,
         depthCueColor, dvrWindow;
     std::string transferFunction;  // a colour map's name or a JSON file
+    std::string dvrMethod;
     double dvrStep = 0, earlyTermination = 0;
     bool dvrShading = false;
     std::vector<std::string> lights;
@@ -257,6 +258,7 @@ Status applyOverrides(const RenderOptions& o, render::Scene& s) {
     if (o.has("--dvr-step")) f.dvr.step = o.dvrStep;
     if (o.has("--early-termination")) f.dvr.earlyTermination = o.earlyTermination;
     if (o.dvrShading) f.dvr.shading = true;
+    if (!o.dvrMethod.empty()) f.dvr.preintegrated = o.dvrMethod == "preintegrated";
     if (!o.transferFunction.empty()) {
         // A colour map by name, else a JSON file holding the scene's "transfer_function" object.
         const auto names = render::TransferFunction::presetNames();
@@ -567,6 +569,10 @@ void addRenderCommand(CLI::App& app, int& exitCode) {
     cmd->add_option("--early-termination", o->earlyTermination,
                     "DVR: stop a ray at this opacity (default 0.99; 1: never)")
         ->check(CLI::Range(0.0, 1.0))->group(what);
+    cmd->add_option("--dvr-method", o->dvrMethod,
+                    "DVR: sampled (point samples, default) | preintegrated (segments through "
+                    "pre-integrated tables)")
+        ->check(CLI::IsMember({"sampled", "preintegrated"}))->group(what);
     cmd->add_flag("--dvr-shading", o->dvrShading,
                   "DVR: light each sample by its gradient (Lambert, the scene's lights)")
         ->group(what);

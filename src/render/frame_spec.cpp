@@ -199,7 +199,7 @@ Result<FrameContext> FrameContext::create(const FrameSpec& spec, const VolumeVie
             tf = std::make_shared<const TransferFunction>(std::move(*ramp));
         }
         c.dvr_ = std::make_shared<const DvrTable>(std::move(tf), wlo, whi, d.step, d.unitDistance,
-                                                  d.earlyTermination);
+                                                  d.earlyTermination, d.preintegrated);
     }
     double minSpacing = std::min({volume.spacing[0], volume.spacing[1], volume.spacing[2]});
     c.shadowBiasWorld_ = spec.shadowBias * minSpacing;

@@ -111,6 +111,7 @@ struct DvrParams {
     double unitDistance = 1.0;      // the transfer function's opacity is per this many voxels
     double earlyTermination = 0.99; // stop a ray once its opacity reaches this; 1: never
     bool shading = false;           // light each sample by its gradient (Lambert, the frame's lights)
+    bool preintegrated = false;     // segments through pre-integrated tables instead of point samples
 };
 
 enum class Mode { kIsosurface, kMip, kDvr };

@@ -213,7 +213,8 @@ Status parseInto(const json& j, Scene& s) {
     }
     if (j.contains("dvr")) {
         const json& d = j["dvr"];
-        VMDSM_TRY(r.keys(d, "dvr", {"window", "step", "unit_distance", "early_termination", "shading"}));
+        VMDSM_TRY(r.keys(d, "dvr", {"window", "step", "unit_distance", "early_termination", "shading",
+                                    "method"}));
         if (d.contains("window")) {
             const json& w = d["window"];
             if (!w.is_array() || w.size() != 2 || !w[0].is_number() || !w[1].is_number())
@@ -227,6 +228,11 @@ Status parseInto(const json& j, Scene& s) {
         VMDSM_TRY(r.number(d, "unit_distance", "dvr", f.dvr.unitDistance));
         VMDSM_TRY(r.number(d, "early_termination", "dvr", f.dvr.earlyTermination));
         VMDSM_TRY(r.boolean(d, "shading", "dvr", f.dvr.shading));
+        std::string method = f.dvr.preintegrated ? "preintegrated" : "sampled";
+        VMDSM_TRY(r.string(d, "method", "dvr", method));
+        if (method == "sampled") f.dvr.preintegrated = false;
+        else if (method == "preintegrated") f.dvr.preintegrated = true;
+        else return fail("dvr.method: unknown method \"", method, "\" (known: sampled, preintegrated)");
     }
     if (j.contains("transfer_function")) {
         auto tf = TransferFunction::fromJson(j["transfer_function"], "transfer_function");
@@ -289,7 +295,8 @@ unknown key, a wrong type or a bad value is an error naming the file and the fie
   depth_cue    {"start", "end" (world distances), "strength": 0.75, "color" (the background)}
   mip          {"window": [lo, hi] (the data range), "color"}
   dvr          {"window": [lo, hi] (the data range), "step": 0.5 (voxels), "unit_distance": 1
-               (voxels the opacity is per), "early_termination": 0.99, "shading": false}
+               (voxels the opacity is per), "early_termination": 0.99, "shading": false,
+               "method": "sampled" (point samples) or "preintegrated" (segments)}
   transfer_function  colour and opacity over the MIP's or DVR's window: {"colormap": "viridis"}
                (grayscale, viridis, inferno, plasma, cool-warm, hot, jet) or {"points": [[x, r, g,
                b, opacity], ...]} (x from 0 to 1, increasing), optional "opacity": [[x, a], ...];

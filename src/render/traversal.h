@@ -376,7 +376,7 @@ std::optional<DvrAccum> Traverser<A>::composite(const Ray& ray, Shade& shade) {
     if (!setup_.dvr || !begin(ray, 0.0, kInf)) return std::nullopt;
     const double dl =
         std::sqrt(ray_.d[0] * ray_.d[0] + ray_.d[1] * ray_.d[1] + ray_.d[2] * ray_.d[2]);
-    dvr_.start(setup_.dvr->step() / dl);
+    dvr_.start(setup_.dvr->step() / dl, dl);
     const int64_t zero[3] = {0, 0, 0};
     bool opaque;
     if (setup_.useMacrocells) {
@@ -512,7 +512,10 @@ template <typename Traverser<A>::Walk W, class F>
         mipCell(st, cc, ray_.d, setup_.origin, mip_, setup_.mipSkips);
         return false;
     } else if constexpr (W == Walk::kDvr) {
-        return dvrCell<std::decay_t<F>::kShade>(st, cc, ray_.d, *setup_.dvr, dvr_, on);
+        constexpr bool kShade = std::decay_t<F>::kShade;
+        if (setup_.dvr->preintegrated())
+            return dvrCellPreintegrated<kShade>(st, cc, ray_.d, *setup_.dvr, dvr_, on);
+        return dvrCell<kShade>(st, cc, ray_.d, *setup_.dvr, dvr_, on);
     } else {
         Sink<F> sink{*this, on};
         switch (setup_.method.kind) {

@@ -89,6 +89,60 @@ TEST(Dvr, ConstantMediumMatchesTheClosedForm) {
     }
 }
 
+TEST(Dvr, PreintegrationMatchesTheClosedFormAndCatchesASpikeThatSamplingStepsOver) {
+    // A constant medium: the segments cover the whole 32 voxels, whatever the step.
+    auto flat = MemVolume::make({33, 33, 33}, [](uint64_t, uint64_t, uint64_t) { return 5.0f; });
+    const Vec3 col(0.6, 0.3, 0.1);
+    FrameSpec s = dvrSpec(tfOf({{0, col, 0.2}, {1, col, 0.2}}), 0, 10);
+    s.dvr.earlyTermination = 1;
+    s.dvr.preintegrated = true;
+    NoShade shade;
+    for (double step : {0.5, 1.3, 3.0}) {
+        s.dvr.step = step;
+        auto ctx = FrameContext::create(s, flat->view());
+        ASSERT_TRUE(ctx.ok()) << ctx.message();
+        auto acc = flat->access();
+        TileRenderer<volume::PointerAccess<float>> r(*ctx, acc);
+        auto a = r.traverser().composite(Ray{Vec3(10.3, 12.7, -5), Vec3(0, 0, 1)}, shade);
+        ASSERT_TRUE(a.has_value());
+        EXPECT_NEAR(a->alpha, 1 - std::pow(0.8, 32.0), 1e-9) << step;
+        for (int c = 0; c < 3; ++c) EXPECT_NEAR(a->color[c], col[c] * a->alpha, 1e-9) << step;
+    }
+    // f = x along an axis ray, a spike of opacity 0.95 and 0.04 voxels wide at f = 15.5: its optical
+    // depth is the integral of the extinction over the values the ray passes, once.
+    auto ramp = MemVolume::make({32, 8, 8}, [](uint64_t x, uint64_t, uint64_t) { return float(x); });
+    auto spike = tfOf({{0, Vec3(1, 0.5, 0), 0}, {0.5 - 0.02 / 31, Vec3(1, 0.5, 0), 0},
+                       {0.5, Vec3(1, 0.5, 0), 0.95}, {0.5 + 0.02 / 31, Vec3(1, 0.5, 0), 0},
+                       {1, Vec3(1, 0.5, 0), 0}});
+    double depth = 0;  // ∫ τ ds over s in voxels, f(s) = s, window [0, 31]
+    const int n = 200000;
+    for (int i = 0; i < n; ++i) {
+        const double v = 15.5 - 0.02 + 0.04 * (i + 0.5) / n;
+        depth += -std::log1p(-spike->opacity(v / 31)) * (0.04 / n);
+    }
+    const double want = -std::expm1(-depth);
+    FrameSpec sp = dvrSpec(spike, 0, 31);
+    sp.dvr.earlyTermination = 1;
+    for (const bool pre : {true, false}) {
+        sp.dvr.preintegrated = pre;
+        double worst = 0;
+        for (double step : {0.5, 0.45, 0.55, 0.6}) {  // sample positions moving past the spike
+            sp.dvr.step = step;
+            auto ctx = FrameContext::create(sp, ramp->view());
+            ASSERT_TRUE(ctx.ok()) << ctx.message();
+            auto acc = ramp->access();
+            TileRenderer<volume::PointerAccess<float>> r(*ctx, acc);
+            auto a = r.traverser().composite(Ray{Vec3(-3, 3.5, 3.5), Vec3(1, 0, 0)}, shade);
+            ASSERT_TRUE(a.has_value());
+            worst = std::max(worst, std::abs(a->alpha - want));
+        }
+        if (pre)
+            EXPECT_LT(worst, 1e-3) << "pre-integration, want " << want;
+        else
+            EXPECT_GT(worst, 0.02) << "point samples half a voxel apart miss or overshoot it";
+    }
+}
+
 TEST(Dvr, ObliqueRayThroughALinearFieldMatchesABruteForceSum) {
     // f = x + 2y − z/2 is trilinear, so every sample's value is exact: the reference sums the
     // samples directly along the ray, with no cells, macrocells or table.
