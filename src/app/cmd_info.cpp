@@ -74,6 +74,20 @@ int runInfo(const std::string& path, bool json, double iso, bool haveIso) {
                 std::string(volume::voxelTypeName(h.voxelType)).c_str());
     std::printf("spacing      %g %g %g\n", h.spacing[0], h.spacing[1], h.spacing[2]);
     std::printf("value range  [%g, %g]\n", h.valueMin, h.valueMax);
+    {
+        const volume::WorldTransform t = h.worldTransform();
+        std::printf("to world     %s, %s (world = M * (i, j, k, 1))\n",
+                    h.indexToWorld ? t.space.c_str() : "spacing only",
+                    h.indexToWorld
+                        ? (t.determinant() < 0 ? "left-handed (flipped)" : "right-handed")
+                                   : "no orientation in the input");
+        for (int r = 0; r < 4; ++r)
+            std::printf("  M row %d    %s\n", r, volume::formatTransformRow(t, r).c_str());
+    }
+    if (h.valueScale)
+        std::printf("values       stored = %g * file value + %g (%s%s applied)\n",
+                    h.valueScale->slope, h.valueScale->intercept, h.valueScale->from.c_str(),
+                    h.valueScale->perSlice ? ", per slice: the first slice's shown" : "");
     std::printf("bricks       %llu x %llu x %llu = %llu level-3 bricks of %llu^3 voxels (%s), "
                 "levels %u/%u/%u\n",
                 (unsigned long long)l.bricksPerAxis()[0], (unsigned long long)l.bricksPerAxis()[1],
@@ -117,7 +131,7 @@ void addInfoCommand(CLI::App& app, int& exitCode) {
     auto* isoOpt = cmd->add_option("--isovalue", *iso,
                                    "Also report the share of macrocells that span this isovalue");
     cmd->footer(
-        "Prints the dims, voxel type, spacing and value range, the level-3 bricks (count, size, "
+        "Prints the dims, voxel type, spacing and value range, the index-to-world transform and any value scaling, the level-3 bricks (count, size, "
         "padding), each macrocell level with its share of constant macrocells (and, with "
         "--isovalue, of those an isosurface passes through), and the provenance. For a time series "
         "(the manifest vmdsm brick writes from several inputs) it lists the timesteps with each "

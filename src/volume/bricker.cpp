@@ -34,6 +34,11 @@ Result<BrickReport> brickVolume(const ImportSource& src, const std::string& outP
 
     DatasetInfo info;
     info.spacing = opt.spacing.value_or(src.spacing);
+    // --spacing keeps the input's directions and origin and rescales the steps.
+    if (src.indexToWorld)
+        info.indexToWorld =
+            opt.spacing ? src.indexToWorld->withSpacing(*opt.spacing) : *src.indexToWorld;
+    info.valueScale = src.valueScale;
     info.macrocell = opt.macrocell;
     info.provenance = brickProvenance(src, opt, *plan, threads);
 

@@ -129,6 +129,8 @@ VolumeHeader DatasetWriter::baseHeader() const {
     h.shape = layout_.shape();
     h.macrocell = info_.macrocell;
     h.provenance = info_.provenance;
+    h.indexToWorld = info_.indexToWorld;
+    h.valueScale = info_.valueScale;
     h.dataOffset = kHeaderReserve;
     h.dataBytes = layout_.totalBytes();
     h.macrocellOffset = alignUp(h.dataOffset + h.dataBytes, kPageAlign);

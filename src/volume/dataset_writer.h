@@ -15,6 +15,7 @@
 #include <atomic>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -28,6 +29,8 @@ struct DatasetInfo {
     std::array<double, 3> spacing{1.0, 1.0, 1.0};
     MacrocellParams macrocell{};
     nlohmann::json provenance = nlohmann::json::object();
+    std::optional<WorldTransform> indexToWorld;  // VolumeHeader's; column lengths = spacing
+    std::optional<ValueScale> valueScale;
 };
 
 class DatasetWriter {

@@ -3,6 +3,7 @@
 #include <zlib.h>
 
 #include <cinttypes>
+#include <cmath>
 #include <cstdio>
 
 #include "volume/macrocell_grid.h"
@@ -36,7 +37,7 @@ json VolumeHeader::toJsonWithoutChecksum() const {
     json levels = json::array();
     for (const auto& l : macrocellLevels) levels.push_back({l[0], l[1], l[2]});
     const uint64_t edge = shape.edge();
-    return json{
+    json j{
         {"format", "vmdsm-bricked"},
         {"version", kFormatVersion},
         {"dims", {dims[0], dims[1], dims[2]}},
@@ -61,6 +62,9 @@ json VolumeHeader::toJsonWithoutChecksum() const {
         {"file_bytes", fileBytes},
         {"provenance", provenance},
     };
+    if (indexToWorld) j["index_to_world"] = indexToWorld->toJson();
+    if (valueScale) j["value_scale"] = valueScale->toJson();
+    return j;
 }
 
 namespace {
@@ -123,6 +127,21 @@ Result<VolumeHeader> VolumeHeader::fromJson(const json& j, const std::string& pa
     VMDSM_TRY(getField(j, "data_bytes", h.dataBytes, path));
     VMDSM_TRY(getField(j, "file_bytes", h.fileBytes, path));
     if (j.contains("provenance")) h.provenance = j["provenance"];
+    if (auto it = j.find("index_to_world"); it != j.end()) {
+        auto xf = WorldTransform::fromJson(*it, path + ": header field 'index_to_world'");
+        if (!xf) return xf.error();
+        const std::array<double, 3> s = xf->spacing();
+        for (int a = 0; a < 3; ++a)
+            if (!(std::fabs(s[a] - h.spacing[a]) <= 1e-6 * h.spacing[a]))
+                return fail(path, ": header field 'index_to_world': column ", a, " has length ",
+                            s[a], " but 'spacing'[", a, "] is ", h.spacing[a]);
+        h.indexToWorld = *xf;
+    }
+    if (auto it = j.find("value_scale"); it != j.end()) {
+        auto v = ValueScale::fromJson(*it, path + ": header field 'value_scale'");
+        if (!v) return v.error();
+        h.valueScale = *v;
+    }
 
     auto layout = h.layout();
     if (!layout) return fail(path, ": header field 'dims' or 'bricking': ", layout.message());

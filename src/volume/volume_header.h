@@ -19,6 +19,7 @@
 
 #include <array>
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -26,6 +27,7 @@
 
 #include "volume/brick_layout.h"
 #include "volume/result.h"
+#include "volume/world_transform.h"
 
 namespace vmdsm::volume {
 
@@ -54,6 +56,12 @@ struct VolumeHeader {
     uint64_t macrocellBytes = 0;
     uint64_t fileBytes = 0;
     nlohmann::json provenance = nlohmann::json::object();  // source, command, created, ...
+    // "index_to_world": where the voxels are in the world (world_transform.h), from the input's
+    // orientation fields. Absent (files written before it, inputs without orientation): the
+    // spacing-only transform diag(spacing). When present its column lengths are `spacing`.
+    std::optional<WorldTransform> indexToWorld;
+    // "value_scale": the linear map applied to the input's values before they were stored.
+    std::optional<ValueScale> valueScale;
     bool hasChecksum = false;  // read: the header carried "header_crc32" (and it matched)
 
     static constexpr const char* kChecksumKey = "header_crc32";
@@ -63,6 +71,10 @@ struct VolumeHeader {
     nlohmann::json toJsonWithoutChecksum() const;
     // Validates every field; errors name `path` and the field.
     static Result<VolumeHeader> fromJson(const nlohmann::json& j, const std::string& path);
+    // indexToWorld, or the spacing-only transform when there is none.
+    WorldTransform worldTransform() const {
+        return indexToWorld ? *indexToWorld : WorldTransform::fromSpacing(spacing);
+    }
     Result<BrickLayout> layout() const { return BrickLayout::create(dims, voxelType, shape); }
 };
 

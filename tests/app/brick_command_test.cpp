@@ -349,7 +349,9 @@ TEST(InfoCommand, PrintsHeaderRangeBricksAndMacrocells) {
     for (const char* s : {"dims         17 x 33 x 65  (36465 voxels, uint8)", "spacing      1 2 3",
                           "value range  [0, 250]", "1 x 2 x 3 = 6 level-3 bricks of 32^3 voxels",
                           "padded dims  32 x 64 x 96", "macrocells   3 levels, bottom 8^3 cells",
-                          "level 0    2 x 4 x 8", "span isovalue 100", "\"format\":\"raw\""})
+                          "level 0    2 x 4 x 8", "span isovalue 100", "\"format\":\"raw\"",
+                          "to world     spacing only, no orientation in the input",
+                          "M row 1    0 2 0 0", "M row 2    0 0 3 0"})
         EXPECT_NE(r.out.find(s), std::string::npos) << "missing '" << s << "' in\n" << r.out;
     const RunResult j = runVmdsm("info --json " + dir.file("v.vmdsm"));
     ASSERT_EQ(j.status, 0) << j.err;

@@ -110,6 +110,57 @@ TEST(BrickFormats, BadTiffInputFailsClearlyAndLeavesNothing) {
     }
 }
 
+// A 4 x 3 x 2 uint8 .nii with a qform: quaternion (b, c, d), qfac, pixdim 1 2 3, qoffset 10 20 30.
+std::string niftiWithQform(float b, float c, float d, float qfac) {
+    std::string h(352, '\0');
+    auto put = [&](size_t off, auto v) { std::memcpy(h.data() + off, &v, sizeof v); };
+    put(0, int32_t(348));
+    put(40, int16_t(3));
+    put(42, int16_t(4));
+    put(44, int16_t(3));
+    put(46, int16_t(2));
+    put(70, int16_t(2));  // uint8
+    put(72, int16_t(8));
+    put(76, qfac);
+    put(80, 1.0f);
+    put(84, 2.0f);
+    put(88, 3.0f);
+    put(108, 352.0f);
+    put(252, int16_t(1));  // qform_code: scanner anatomical
+    put(256, b);
+    put(260, c);
+    put(264, d);
+    put(268, 10.0f);
+    put(272, 20.0f);
+    put(276, 30.0f);
+    std::memcpy(h.data() + 344, "n+1\0", 4);
+    for (int v = 0; v < 24; ++v) h.push_back(char(v));
+    return h;
+}
+
+// The orientation reaches the header and `vmdsm info`; a broken one exits 1 naming the field.
+TEST(BrickFormats, NiftiOrientationInInfoAndBadQuaternion) {
+    TempDir dir;
+    // qfac −1, no rotation: RAS columns (1, 0, 0), (0, 2, 0), (0, 0, −3); LPS negates x and y.
+    writeFile(dir.file("flip.nii"), niftiWithQform(0, 0, 0, -1));
+    ASSERT_EQ(
+        runVmdsm("brick " + dir.file("flip.nii") + " --quiet -o " + dir.file("f.vmdsm")).status, 0);
+    const RunResult r = runVmdsm("info " + dir.file("f.vmdsm"));
+    ASSERT_EQ(r.status, 0) << r.err;
+    for (const char* s : {"to world     LPS, left-handed (flipped)", "M row 0    -1 0 0 -10",
+                          "M row 1    0 -2 0 -20", "M row 2    0 0 -3 30", "M row 3    0 0 0 1"})
+        EXPECT_NE(r.out.find(s), std::string::npos) << "missing '" << s << "' in\n" << r.out;
+
+    fs::create_directories(dir.path() / "out");
+    writeFile(dir.file("quat.nii"), niftiWithQform(0.8f, 0.8f, 0.1f, 1));
+    const RunResult bad =
+        runVmdsm("brick " + dir.file("quat.nii") + " -o " + dir.file("out/q.vmdsm"));
+    EXPECT_EQ(bad.status, 1);
+    for (const char* m : {"quat.nii", "qform", "quaternion out of range"})
+        EXPECT_NE(bad.err.find(m), std::string::npos) << bad.err;
+    EXPECT_TRUE(fs::is_empty(dir.path() / "out"));
+}
+
 // A .vti of 4 x 3 x 2 with a 3-component array first and two scalar arrays, inline ascii or
 // `binary` (base64 of a UInt32 header and the uint8 data, as given).
 std::string vti(const std::string& densityFormat, const std::string& densityText) {

@@ -7,6 +7,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <random>
 
 #include "import_test_util.h"
@@ -214,6 +215,69 @@ TEST(Dataset, HeaderOffsetsLengthsAndChecksumAreChecked) {
     v = BrickedVolume::open(path);
     ASSERT_TRUE(v.ok()) << v.message();
     EXPECT_FALSE(v->header().hasChecksum);
+}
+
+// The index-to-world transform and the value scale: absent (files from before them) means the
+// spacing-only transform; present, they are read back as written and checked.
+TEST(Dataset, IndexToWorldAndValueScaleInTheHeader) {
+    const auto dir = tempDir();
+    const std::string path = (dir / "w.vmdsm").string();
+    auto make = [&] {
+        ASSERT_TRUE(writeDataset<uint8_t>(path, {20, 20, 20}, [](auto x, auto, auto) {
+                        return uint8_t(x);
+                    }).ok());
+    };
+    make();
+    auto v = BrickedVolume::open(path);
+    ASSERT_TRUE(v.ok()) << v.message();
+    EXPECT_FALSE(v->header().indexToWorld.has_value());
+    EXPECT_FALSE(v->header().valueScale.has_value());
+    EXPECT_FALSE(v->header().toJson().contains("index_to_world"));  // old files stay as they were
+    EXPECT_EQ(v->header().worldTransform(), WorldTransform::fromSpacing({1, 1, 1}));
+
+    // A flipped, rotated transform with spacing (2, 1, 3).
+    const nlohmann::json m = {{{0, 1, 0, 5}, {-2, 0, 0, 6}, {0, 0, -3, 7}, {0, 0, 0, 1}}};
+    editHeader(path, [&](nlohmann::json& j) {
+        j["spacing"] = {2.0, 1.0, 3.0};
+        j["index_to_world"] = {{"matrix", m[0]}, {"space", "LPS"}};
+        j["value_scale"] = {{"slope", 2.0}, {"intercept", -1024.0}, {"from", "test"}};
+    }, true);
+    v = BrickedVolume::open(path);
+    ASSERT_TRUE(v.ok()) << v.message();
+    ASSERT_TRUE(v->header().indexToWorld.has_value());
+    const WorldTransform& t = *v->header().indexToWorld;
+    EXPECT_EQ(t.apply(1, 1, 1), (std::array<double, 3>{6, 4, 4}));
+    EXPECT_LT(t.determinant(), 0);
+    EXPECT_EQ(v->header().valueScale->intercept, -1024);
+    EXPECT_EQ(v->header().toJson()["index_to_world"]["matrix"], m[0]);
+
+    auto refused = [&](const char* what, const std::function<void(nlohmann::json&)>& edit,
+                       std::initializer_list<const char*> words) {
+        make();
+        editHeader(path, edit, true);
+        auto r = BrickedVolume::open(path);
+        ASSERT_FALSE(r.ok()) << what << ": accepted";
+        for (const char* w : words)
+            EXPECT_NE(r.message().find(w), std::string::npos) << what << ": " << r.message();
+    };
+    auto withMatrix = [](nlohmann::json mm) {
+        return [mm](nlohmann::json& j) {
+            j["index_to_world"] = {{"matrix", mm}, {"space", "LPS"}};
+        };
+    };
+    refused("singular", withMatrix({{1, 0, 0, 0}, {1, 0, 0, 0}, {0, 0, 1, 0}, {0, 0, 0, 1}}),
+            {"index_to_world", "zero vector"});
+    refused("parallel", withMatrix({{1, 1, 0, 0}, {0, 0, 0, 0}, {0, 0, 1, 0}, {0, 0, 0, 1}}),
+            {"index_to_world", "singular"});
+    refused("not affine", withMatrix({{1, 0, 0, 0}, {0, 1, 0, 0}, {0, 0, 1, 0}, {0, 0, 1, 1}}),
+            {"index_to_world", "0 0 0 1"});
+    refused("spacing", withMatrix({{3, 0, 0, 0}, {0, 1, 0, 0}, {0, 0, 1, 0}, {0, 0, 0, 1}}),
+            {"index_to_world", "length 3", "'spacing'[0] is 1"});
+    refused("shape", [](nlohmann::json& j) { j["index_to_world"] = {{"matrix", 3}}; },
+            {"index_to_world", "matrix"});
+    refused("scale", [](nlohmann::json& j) {
+        j["value_scale"] = {{"slope", 0.0}, {"intercept", 0.0}, {"from", "x"}};
+    }, {"value_scale", "slope"});
 }
 
 TEST(Dataset, FailedWriteLeavesNothingBehind) {

@@ -63,7 +63,9 @@ TEST(ImportNifti, EveryDatatypeBothHeaderOrdersAndContainers) {
         }
 }
 
-TEST(ImportNifti, SlopeIsStatedNotApplied) {
+// scl_slope/scl_inter are applied: integral scales keep an integer type when the range allows
+// (int16 · 2 − 1024 needs int32, stored as float32), others give float32.
+TEST(ImportNifti, SlopeAndInterceptAreApplied) {
     TempDir dir;
     const Synthetic s = makeSynthetic({4, 5, 6}, SampleType::kInt16);
     NiftiOptions no;
@@ -72,13 +74,175 @@ TEST(ImportNifti, SlopeIsStatedNotApplied) {
     writeFile(dir.file("s.nii"), niftiHeader(s, no) + sampleBytes(s, ByteOrder::kLittle));
     auto src = importNifti(dir.file("s.nii"));
     ASSERT_TRUE(src.ok()) << src.message();
-    ASSERT_EQ(src->warnings.size(), 1u);
-    EXPECT_NE(src->warnings[0].find("scl_slope = 2"), std::string::npos) << src->warnings[0];
-    EXPECT_NE(src->warnings[0].find("not applied"), std::string::npos);
-    importAndCheck(dir.file("s.nii"), InputFormat::kNifti, s);  // raw values stored
+    ASSERT_TRUE(src->valueScale.has_value());
+    EXPECT_EQ(src->valueScale->slope, 2);
+    EXPECT_EQ(src->valueScale->intercept, -1024);
+    Synthetic want = s;
+    want.type = SampleType::kInt32;
+    for (double& v : want.v) v = 2 * v - 1024;
+    importAndCheck(dir.file("s.nii"), InputFormat::kNifti, want);
     auto r = brickVolume(*src, dir.file("s.vmdsm"), quietOptions());
-    ASSERT_TRUE(r.ok());
-    EXPECT_NE(r->header.provenance["input"]["notes"].dump().find("scl_slope"), std::string::npos);
+    ASSERT_TRUE(r.ok()) << r.message();
+    ASSERT_TRUE(r->header.valueScale.has_value());
+    EXPECT_EQ(r->header.valueScale->from, "NIfTI scl_slope/scl_inter");
+    auto vol = BrickedVolume::open(dir.file("s.vmdsm"));
+    ASSERT_TRUE(vol.ok()) << vol.message();
+    EXPECT_EQ(vol->header().valueScale, r->header.valueScale);  // read back from the header
+    EXPECT_NE(r->header.provenance["input"]["notes"].dump().find("scl_slope/scl_inter applied"),
+              std::string::npos);
+
+    // uint8 + 1000: uint16; a gzipped big-endian uint16 · 0.5 + 0.25: float32.
+    const Synthetic u = makeSynthetic({7, 3, 5}, SampleType::kUint8, 9);
+    no = NiftiOptions{};
+    no.inter = 1000;
+    writeFile(dir.file("u.nii"), niftiHeader(u, no) + sampleBytes(u, ByteOrder::kLittle));
+    Synthetic uw = u;
+    uw.type = SampleType::kUint16;
+    for (double& v : uw.v) v += 1000;
+    importAndCheck(dir.file("u.nii"), InputFormat::kNifti, uw);
+    const Synthetic h = makeSynthetic({9, 4, 3}, SampleType::kUint16, 5);
+    no = NiftiOptions{};
+    no.order = ByteOrder::kBig;
+    no.slope = 0.5f;
+    no.inter = 0.25f;
+    writeFile(dir.file("h.nii.gz"),
+              gzipBytes(niftiHeader(h, no) + sampleBytes(h, ByteOrder::kBig)));
+    Synthetic hw = h;
+    hw.type = SampleType::kFloat64;
+    for (double& v : hw.v) v = v * 0.5 + 0.25;
+    importAndCheck(dir.file("h.nii.gz"), InputFormat::kNifti, hw);
+    // Slope 0 (and 1/0) mean no scaling.
+    no = NiftiOptions{};
+    no.slope = 0;
+    no.inter = 5;
+    writeFile(dir.file("z.nii"), niftiHeader(s, no) + sampleBytes(s, ByteOrder::kLittle));
+    auto zs = importNifti(dir.file("z.nii"));
+    ASSERT_TRUE(zs.ok()) << zs.message();
+    EXPECT_FALSE(zs->valueScale.has_value());
+    importAndCheck(dir.file("z.nii"), InputFormat::kNifti, s);
+}
+
+// Hand-computed transforms (nifti1.h methods 2 and 3), converted from RAS to LPS by negating
+// the x and y rows.
+TEST(ImportNifti, OrientationFromSformAndQform) {
+    TempDir dir;
+    const Synthetic s = makeSynthetic({6, 5, 4}, SampleType::kUint8);
+    const std::string bytes = sampleBytes(s, ByteOrder::kLittle);
+    auto load = [&](const NiftiOptions& no, const std::string& name) {
+        writeFile(dir.file(name), niftiHeader(s, no) + bytes);
+        auto src = importNifti(dir.file(name));
+        EXPECT_TRUE(src.ok()) << src.message();
+        return src;
+    };
+
+    // No codes: no orientation, spacing from pixdim as before.
+    auto none = load(NiftiOptions{}, "none.nii");
+    ASSERT_TRUE(none.ok());
+    EXPECT_FALSE(none->indexToWorld.has_value());
+
+    // An oblique sform with a shear-free rotation of 30° about z and an offset.
+    NiftiOptions no;
+    no.sformCode = 2;
+    const double c30 = std::cos(M_PI / 6), s30 = std::sin(M_PI / 6);
+    no.srow = {float(0.8 * c30), float(-0.9 * s30), 0, 10,
+               float(0.8 * s30), float(0.9 * c30),  0, -20,
+               0,                0,                 2.5, 30};
+    auto sf = load(no, "sform.nii");
+    ASSERT_TRUE(sf.ok());
+    ASSERT_TRUE(sf->indexToWorld.has_value());
+    EXPECT_EQ(sf->indexToWorld->space, "LPS");
+    expectTransform(*sf->indexToWorld, {{{-0.69282032, 0.45, 0, -10},
+                                         {-0.4, -0.77942286, 0, 20},
+                                         {0, 0, 2.5, 30}}});
+    EXPECT_NEAR(sf->spacing[0], 0.8, 1e-6);
+    EXPECT_NEAR(sf->spacing[1], 0.9, 1e-6);
+    EXPECT_NEAR(sf->spacing[2], 2.5, 1e-6);
+    EXPECT_GT(sf->indexToWorld->determinant(), 0);
+
+    // An oblique qform: (b, c, d) = (0.1, 0.2, 0.3), a = sqrt(0.86); R from nifti1.h's formula,
+    // columns scaled by pixdim, offset qoffset; then x, y negated.
+    no = NiftiOptions{};
+    no.qformCode = 1;
+    no.quatern = {0.1f, 0.2f, 0.3f};
+    no.qoffset = {10, -20, 30};
+    auto qf = load(no, "qform.nii");
+    ASSERT_TRUE(qf.ok());
+    ASSERT_TRUE(qf->indexToWorld.has_value());
+    expectTransform(*qf->indexToWorld, {{{-0.592, 0.46477540, -1.07736185, -10},
+                                         {-0.47713369, -0.72, 0.16368092, 20},
+                                         {-0.24875579, 0.27492513, 2.25, 30}}});
+
+    // qfac = −1 and a 90° rotation about z: a left-handed (flipped) transform.
+    no = NiftiOptions{};
+    no.qformCode = 1;
+    no.qfac = -1;
+    no.quatern = {0, 0, float(std::sqrt(0.5))};
+    no.qoffset = {1, 2, 3};
+    auto fl = load(no, "flip.nii");
+    ASSERT_TRUE(fl.ok());
+    ASSERT_TRUE(fl->indexToWorld.has_value());
+    // RAS: i → (0, 0.8, 0), j → (−0.9, 0, 0), k → (0, 0, −2.5).
+    expectTransform(*fl->indexToWorld, {{{0, 0.9, 0, -1}, {-0.8, 0, 0, -2}, {0, 0, -2.5, 3}}});
+    EXPECT_LT(fl->indexToWorld->determinant(), 0);
+
+    // Both codes: the sform wins (as in ITK and nibabel).
+    no.sformCode = 1;
+    no.srow = {2, 0, 0, 0, 0, 3, 0, 0, 0, 0, 4, 0};
+    auto both = load(no, "both.nii");
+    ASSERT_TRUE(both.ok());
+    expectTransform(*both->indexToWorld, {{{-2, 0, 0, 0}, {0, -3, 0, 0}, {0, 0, 4, 0}}});
+    EXPECT_EQ(both->spacing, (std::array<double, 3>{2, 3, 4}));
+
+    // Into the header and back.
+    auto r = brickVolume(*qf, dir.file("q.vmdsm"), quietOptions());
+    ASSERT_TRUE(r.ok()) << r.message();
+    auto vol = BrickedVolume::open(dir.file("q.vmdsm"));
+    ASSERT_TRUE(vol.ok()) << vol.message();
+    ASSERT_TRUE(vol->header().indexToWorld.has_value());
+    EXPECT_EQ(*vol->header().indexToWorld, *qf->indexToWorld);
+    EXPECT_EQ(vol->header().spacing, qf->spacing);
+    // --spacing keeps the directions and the origin.
+    BrickerOptions o = quietOptions();
+    o.spacing = std::array<double, 3>{1, 2, 3};
+    auto r2 = brickVolume(*fl, dir.file("f.vmdsm"), o);
+    ASSERT_TRUE(r2.ok()) << r2.message();
+    expectTransform(*r2->header.indexToWorld, {{{0, 2, 0, -1}, {-1, 0, 0, -2}, {0, 0, -3, 3}}});
+}
+
+TEST(ImportNifti, BadOrientationAndScaling) {
+    TempDir dir;
+    const Synthetic s = makeSynthetic({4, 4, 4}, SampleType::kUint8);
+    const std::string bytes = sampleBytes(s, ByteOrder::kLittle);
+    auto bad = [&](const NiftiOptions& no, const std::string& name,
+                   const std::vector<std::string>& needles) {
+        writeFile(dir.file(name), niftiHeader(s, no) + bytes);
+        std::vector<std::string> n = needles;
+        n.push_back(name);
+        expectFailure(dir.file(name), InputFormat::kNifti, n);
+    };
+    NiftiOptions no;
+    no.qformCode = 1;
+    no.quatern = {0.9f, 0.9f, 0};
+    bad(no, "quat.nii", {"qform", "quaternion out of range"});
+    no.quatern = {NAN, 0, 0};
+    bad(no, "qnan.nii", {"qform", "not finite"});
+    no.quatern = {0, 0, 0};
+    no.pixdim = {1, 0, 1};
+    bad(no, "zero.nii", {"qform", "pixdim[2] = 0", "positive"});
+    no.pixdim = {1, 1, -2};
+    bad(no, "neg.nii", {"qform", "pixdim[3] = -2"});
+    no = NiftiOptions{};
+    no.sformCode = 1;
+    no.srow = {1, 2, 0, 0, 2, 4, 0, 0, 0, 0, 1, 0};  // i and j parallel
+    bad(no, "sing.nii", {"sform", "singular"});
+    no.srow = {1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 1, 0};  // j is the zero vector
+    bad(no, "zcol.nii", {"sform", "zero vector"});
+    no.srow = {1, 0, 0, INFINITY, 0, 1, 0, 0, 0, 0, 1, 0};
+    bad(no, "inf.nii", {"sform", "not finite"});
+    no = NiftiOptions{};
+    no.slope = 2;
+    no.inter = NAN;
+    bad(no, "inter.nii", {"scl_inter", "not finite"});
 }
 
 TEST(ImportNifti, BrokenFiles) {

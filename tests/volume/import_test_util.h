@@ -213,6 +213,12 @@ struct NiftiOptions {
     int dim4 = 1;
     bool pair = false;  // magic ni1
     int sizeofHdr = 348;
+    std::array<float, 3> pixdim{0.8f, 0.9f, 2.5f};
+    float qfac = 1;  // pixdim[0]
+    int qformCode = 0, sformCode = 0;
+    std::array<float, 3> quatern{0, 0, 0};  // b, c, d
+    std::array<float, 3> qoffset{0, 0, 0};
+    std::array<float, 12> srow{};  // srow_x, srow_y, srow_z
 };
 
 inline std::string niftiHeader(const Synthetic& s, const NiftiOptions& o) {
@@ -232,10 +238,15 @@ inline std::string niftiHeader(const Synthetic& s, const NiftiOptions& o) {
     for (int i = 5; i <= 7; ++i) put(size_t(40 + 2 * i), int16_t(1));
     put(70, int16_t(o.datatype >= 0 ? o.datatype : niftiDatatype(s.type)));
     put(72, int16_t(o.bitpix >= 0 ? o.bitpix : int(8 * sampleSize(s.type))));
-    put(76, 1.0f);
-    put(80, 0.8f);
-    put(84, 0.9f);
-    put(88, 2.5f);
+    put(76, o.qfac);
+    put(80, o.pixdim[0]);
+    put(84, o.pixdim[1]);
+    put(88, o.pixdim[2]);
+    put(252, int16_t(o.qformCode));
+    put(254, int16_t(o.sformCode));
+    for (int i = 0; i < 3; ++i) put(size_t(256 + 4 * i), o.quatern[size_t(i)]);
+    for (int i = 0; i < 3; ++i) put(size_t(268 + 4 * i), o.qoffset[size_t(i)]);
+    for (int i = 0; i < 12; ++i) put(size_t(280 + 4 * i), o.srow[size_t(i)]);
     put(108, o.pair ? 0.0f : o.voxOffset);
     put(112, o.slope);
     put(116, o.inter);
@@ -379,6 +390,15 @@ inline void expectRoundTrip(const std::string& out, const Synthetic& s) {
     }
     EXPECT_EQ(vol->header().valueMin, lo);
     EXPECT_EQ(vol->header().valueMax, hi);
+}
+
+// Every entry of `t` (rows x, y, z of world; columns i, j, k, offset) within `tol` of `want`.
+inline void expectTransform(const WorldTransform& t, const std::array<std::array<double, 4>, 3>& want,
+                            double tol = 1e-6) {
+    for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 4; ++c)
+            EXPECT_NEAR(t.m[size_t(r)][size_t(c)], want[size_t(r)][size_t(c)], tol)
+                << "entry [" << r << "][" << c << "]";
 }
 
 // Imports `path` with `f` and checks the round trip against `s`.

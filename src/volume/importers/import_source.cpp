@@ -102,6 +102,8 @@ nlohmann::json ImportSource::toJson() const {
         j.erase("stream_skip");
         j.erase("compression");
     }
+    if (indexToWorld) j["index_to_world"] = indexToWorld->toJson();
+    if (valueScale) j["value_scale"] = valueScale->toJson();
     if (!notes.empty()) j["notes"] = notes;
     return j;
 }

@@ -41,6 +41,7 @@
 #include "volume/brick_layout.h"
 #include "volume/importers/byte_source.h"
 #include "volume/result.h"
+#include "volume/world_transform.h"
 
 namespace vmdsm::volume {
 
@@ -78,6 +79,13 @@ struct ImportSource {
     // A 4-D file (NIfTI dim[4] > 1, NRRD dimension 4): this many 3-D volumes one after another
     // in the data (the slowest axis), each dims × type; volumeOf() describes one of them.
     uint64_t timesteps = 1;
+    // The input's orientation (NIfTI qform/sform, NRRD space directions/origin, MetaImage
+    // TransformMatrix/Offset, DICOM ImageOrientationPatient/ImagePositionPatient), in LPS where
+    // the input names an anatomical space; its column lengths are `spacing`. None: the input has
+    // no orientation, and the dataset gets the spacing-only transform.
+    std::optional<WorldTransform> indexToWorld;
+    // Set when the delivered samples are the file's values mapped by a slope and intercept.
+    std::optional<ValueScale> valueScale;
     DecoderFactory decoder;    // empty: the voxels are read from dataPath as described above
     uint64_t decoderBytes = 0;
     std::string codec;         // what the decoder reads, for describe(): "libtiff, 12 pages"

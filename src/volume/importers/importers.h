@@ -15,8 +15,9 @@
 //              CompressedData (zlib), HeaderSize (-1 = data at the end), MSB byte order.
 //   NIfTI-1    .nii, .nii.gz, and .hdr/.img pairs; header in either byte order; datatypes
 //              uint8, int8, uint16, int16, uint32, int32, float32, float64; vox_offset honoured;
-//              scl_slope/scl_inter and the qform/sform orientation are not applied (noted).
 //              4-D (dim[4] > 1): ImportSource::timesteps volumes (a time series, volumeOf()).
+//              scl_slope/scl_inter applied (value_scale.h); the sform (sform_code > 0), else
+//              the qform (qform_code > 0), is the index-to-world transform (RAS made LPS).
 //   VTK legacy STRUCTURED_POINTS with one SCALARS attribute in POINT_DATA, BINARY (big-endian,
 //              as the VTK file-format spec says) or ASCII.
 //   MRC/CCP4   modes 0 (int8; uint8 for IMOD files without the signed flag), 1, 2, 6, either

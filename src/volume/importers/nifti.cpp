@@ -2,11 +2,13 @@
 // nifti1.h (nifti.nimh.nih.gov/pub/dist/src/niftilib/nifti1.h).
 #include <bit>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <filesystem>
 
 #include "volume/importers/importers.h"
 #include "volume/importers/text_fields.h"
+#include "volume/importers/value_scale.h"
 #include "volume/importers/voxel_stream.h"
 
 namespace vmdsm::volume {
@@ -50,6 +52,125 @@ const char* datatypeName(int dt) {
         case 2304: return "RGBA32";
         default: return "unknown";
     }
+}
+
+std::string num(double v) {
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%.9g", v);
+    return buf;
+}
+
+const char* xformName(int code) {
+    switch (code) {
+        case 1: return "scanner anatomical";
+        case 2: return "aligned anatomical";
+        case 3: return "Talairach";
+        case 4: return "MNI 152";
+        case 5: return "template";
+        default: return "unknown code";
+    }
+}
+
+// The index-to-world transform, as the NIfTI-1 header defines it (nifti1.h, "ORIENTATION AND
+// LOCATION IN SPACE"), with the precedence of current ITK (so 3D Slicer) and nibabel: method 3
+// (the sform, srow_x/y/z) when sform_code > 0, else method 2 (the qform: quaternion, qoffset,
+// pixdim and qfac) when qform_code > 0, else method 1 (pixdim only: no orientation, and no
+// transform is set). NIfTI's world is RAS (+x right, +y anterior); the result is LPS, so rows x
+// and y are negated.
+Status niftiOrientation(const std::string& path, const Reader& r, ImportSource& s) {
+    const int qform = r.get<int16_t>(252), sform = r.get<int16_t>(254);
+    std::array<std::array<double, 4>, 3> ras{};
+    std::string what;
+    if (sform > 0) {
+        what = path + ": NIfTI sform (srow_x/y/z, sform_code " + std::to_string(sform) + ")";
+        for (int row = 0; row < 3; ++row)
+            for (int c = 0; c < 4; ++c) ras[row][c] = r.get<float>(size_t(280 + 16 * row + 4 * c));
+        s.notes.push_back("NIfTI orientation from the sform (sform_code " + std::to_string(sform) +
+                          ", " + xformName(sform) + ")" +
+                          (qform > 0 ? "; the qform (qform_code " + std::to_string(qform) +
+                                           ") is not used"
+                                     : std::string()));
+    } else if (qform > 0) {
+        what = path + ": NIfTI qform (qform_code " + std::to_string(qform) + ")";
+        const double b = r.get<float>(256), c = r.get<float>(260), d = r.get<float>(264);
+        if (!std::isfinite(b) || !std::isfinite(c) || !std::isfinite(d))
+            return fail(what, ": quatern_b/c/d = ", num(b), " ", num(c), " ", num(d),
+                        " is not finite");
+        double bcd = b * b + c * c + d * d;
+        if (bcd > 1 + 1e-5)
+            return fail(what, ": quaternion out of range: quatern_b² + quatern_c² + "
+                              "quatern_d² = ",
+                        num(bcd), " exceeds 1 (", num(b), " ", num(c), " ", num(d),
+                        " is not a unit quaternion's b, c, d)");
+        double a = 1 - bcd, qb = b, qc = c, qd = d;
+        if (a < 1e-7) {  // as niftilib: a 180° rotation stored with float rounding
+            const double n = std::sqrt(bcd);
+            qb /= n, qc /= n, qd /= n;
+            a = 0;
+        } else {
+            a = std::sqrt(a);
+        }
+        const double R[3][3] = {
+            {a * a + qb * qb - qc * qc - qd * qd, 2 * (qb * qc - a * qd), 2 * (qb * qd + a * qc)},
+            {2 * (qb * qc + a * qd), a * a + qc * qc - qb * qb - qd * qd, 2 * (qc * qd - a * qb)},
+            {2 * (qb * qd - a * qc), 2 * (qc * qd + a * qb), a * a + qd * qd - qc * qc - qb * qb}};
+        const float qfacRaw = r.get<float>(76);
+        const double qfac = qfacRaw < 0 ? -1.0 : 1.0;
+        double step[3];
+        for (int i = 0; i < 3; ++i) {
+            const double p = r.get<float>(size_t(80 + 4 * i));
+            if (!(p > 0) || !std::isfinite(p))
+                return fail(what, ": pixdim[", i + 1, "] = ", num(p),
+                            ": the qform needs a positive voxel size (zero or negative spacing)");
+            step[i] = p;
+        }
+        step[2] *= qfac;
+        for (int row = 0; row < 3; ++row) {
+            for (int col = 0; col < 3; ++col) ras[row][col] = R[row][col] * step[col];
+            ras[row][3] = r.get<float>(size_t(268 + 4 * row));
+        }
+        s.notes.push_back("NIfTI orientation from the qform (qform_code " + std::to_string(qform) +
+                          ", " + xformName(qform) + ", qfac " + num(qfac) + ")");
+    } else {
+        s.notes.push_back("NIfTI qform_code and sform_code are 0: no orientation (spacing from "
+                          "pixdim only)");
+        return {};
+    }
+    WorldTransform t;
+    for (int row = 0; row < 3; ++row)
+        for (int c = 0; c < 4; ++c)  // 0.0 − v: no −0
+            t.m[row][c] = row < 2 ? 0.0 - ras[row][c] : ras[row][c];
+    t.space = "LPS";
+    VMDSM_TRY(t.check(what));
+    s.indexToWorld = t;
+    s.spacing = t.spacing();
+    return {};
+}
+
+// scl_slope/scl_inter: applied when scl_slope is finite and non-zero (nifti1.h: "If the
+// scl_slope field is nonzero, then each voxel value in the dataset should be scaled as
+// y = scl_slope * x + scl_inter"); a slope of 0 or NaN means no scaling, as niftilib reads it.
+Status niftiScaling(const std::string& path, const Reader& r, ImportSource& s) {
+    const double slope = r.get<float>(112), inter = r.get<float>(116);
+    if (slope == 0 || !std::isfinite(slope)) {
+        s.notes.push_back("NIfTI scl_slope = " + num(slope) + ": no value scaling");
+        return {};
+    }
+    if (!std::isfinite(inter))
+        return fail(path, ": NIfTI scl_inter = ", num(inter), " is not finite (scl_slope = ",
+                    num(slope), ")");
+    if (slope == 1 && inter == 0) {
+        s.notes.push_back("NIfTI scl_slope = 1, scl_inter = 0: values as stored");
+        return {};
+    }
+    if (s.timesteps > 1) {  // each volume is sliced out of the raw data (volumeOf)
+        const std::string m = "NIfTI scl_slope = " + num(slope) + ", scl_inter = " + num(inter) +
+                              " not applied to a 4-D file: stored values are the file's raw values";
+        s.notes.push_back(m);
+        s.warnings.push_back(m);
+        return {};
+    }
+    return applyValueScale(s, slope, inter, "NIfTI scl_slope/scl_inter");
 }
 
 }  // namespace
@@ -141,21 +262,6 @@ Result<ImportSource> importNifti(const std::string& path) {
     if (single && voxOffset < 352)
         return fail(path, ": NIfTI vox_offset = ", voxOffset, " is below 352 (a .nii file's "
                           "data follows the 348-byte header and 4 extension bytes)");
-    const float slope = r.get<float>(112), inter = r.get<float>(116);
-    {
-        char buf[160];
-        std::snprintf(buf, sizeof buf,
-                      "NIfTI scl_slope = %g, scl_inter = %g not applied: stored values are the "
-                      "file's raw values",
-                      double(slope), double(inter));
-        s.notes.push_back(buf);
-        if (slope != 0 && !(slope == 1 && inter == 0)) s.warnings.push_back(buf);
-    }
-    const int qform = r.get<int16_t>(252), sform = r.get<int16_t>(254);
-    if (qform > 0 || sform > 0)
-        s.notes.push_back("NIfTI qform/sform orientation not applied: voxel axes i, j, k are "
-                          "stored as x, y, z");
-
     if (single) {
         s.dataPath = path;
         if (gz) {
@@ -186,6 +292,8 @@ Result<ImportSource> importNifti(const std::string& path) {
         }
     }
     VMDSM_TRY(validateSource(s));
+    VMDSM_TRY(niftiOrientation(path, r, s));
+    VMDSM_TRY(niftiScaling(path, r, s));
     return s;
 }
 
