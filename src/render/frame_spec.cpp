@@ -192,6 +192,11 @@ Result<FrameContext> FrameContext::create(const FrameSpec& spec, const VolumeVie
         double wlo = volume.valueMin, whi = volume.valueMax > wlo ? volume.valueMax : wlo + 1;
         if (d.hi > d.lo) wlo = d.lo, whi = d.hi;
         std::shared_ptr<const TransferFunction> tf = d.transfer;
+        // A colour map alone (opaque everywhere, as for a MIP) would show DVR nothing but the
+        // box's faces: it takes the default opacity ramp instead.
+        if (tf && tf->opaqueEverywhere())
+            tf = std::make_shared<const TransferFunction>(
+                tf->withOpacityCurve({{0.0, 0.0}, {1.0, 0.1}}));
         if (!tf) {
             auto ramp = TransferFunction::fromPoints(
                 {TfPoint{0, Vec3(0.0), 0.0}, TfPoint{1, Vec3(1.0), 0.1}}, "dvr default ramp");

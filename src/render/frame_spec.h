@@ -106,6 +106,7 @@ struct MipParams {
 struct DvrParams {
     double lo = 0, hi = -1;  // value window mapped to the transfer function's [0, 1]; hi < lo: data range
     // Shared and immutable; null: a grayscale ramp whose opacity rises from 0 to 0.1 per voxel.
+    // One opaque everywhere (a colour map without an opacity curve) takes that opacity ramp.
     std::shared_ptr<const TransferFunction> transfer;
     double step = 0.5;              // sample spacing along the ray, in voxels [0.01, 8]
     double unitDistance = 1.0;      // the transfer function's opacity is per this many voxels

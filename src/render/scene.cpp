@@ -301,7 +301,8 @@ unknown key, a wrong type or a bad value is an error naming the file and the fie
                (grayscale, viridis, inferno, plasma, cool-warm, hot, jet) or {"points": [[x, r, g,
                b, opacity], ...]} (x from 0 to 1, increasing), optional "opacity": [[x, a], ...];
                MIP composites the colour over the background by the opacity; DVR's default is a
-               grayscale ramp with opacity 0 to 0.1 per voxel
+               grayscale ramp with opacity 0 to 0.1 per voxel, and a colour map without an
+               "opacity" curve takes that opacity ramp
   ambient 0.15, diffuse 0.85, background [r, g, b], shadow_bias 0.05 (voxels), macrocells true,
   method       "exact" (default), "exact-float", "reference", "neubauer:K", "linear", "sampled:DT"
   view         "shaded" (default), "normal", "tiles", "bricks", "tiles+bricks" (paper Figure 6)

@@ -160,6 +160,13 @@ Result<TransferFunction> TransferFunction::fromJson(const nlohmann::json& j, con
     return tf;
 }
 
+bool TransferFunction::opaqueEverywhere() const {
+    if (!opacity_.empty()) return false;
+    for (const TfPoint& p : points_)
+        if (p.opacity != 1) return false;
+    return true;
+}
+
 Vec3 TransferFunction::color(double t) const {
     return interpolate(points_, t, [](const TfPoint& p) { return p.x; },
                        [](const TfPoint& p) { return p.color; });

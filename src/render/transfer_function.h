@@ -41,6 +41,14 @@ public:
     double opacity(double t) const;
     const std::vector<TfPoint>& points() const { return points_; }
     const std::vector<std::pair<double, double>>& opacityCurve() const { return opacity_; }
+    // True for a colour map as the presets give it: opaque everywhere, no opacity curve.
+    bool opaqueEverywhere() const;
+    // The same colours with `curve` ((x, opacity), x from 0 to 1 increasing) as the opacity.
+    TransferFunction withOpacityCurve(std::vector<std::pair<double, double>> curve) const {
+        TransferFunction t = *this;
+        t.opacity_ = std::move(curve);
+        return t;
+    }
 
 private:
     std::vector<TfPoint> points_;                     // colour (and opacity without a curve)

@@ -316,6 +316,15 @@ TEST(Dvr, SameImageForAnyThreadCountAndForBatchedAccess) {
     ASSERT_EQ(batched.size() * 3, one.size());
     for (size_t i = 0; i < batched.size(); ++i)
         for (int c = 0; c < 3; ++c) ASSERT_EQ(batched[i].rgb[c], one[i * 3 + c]) << "pixel " << i;
+    // A colour map alone takes the default opacity ramp (else DVR would show the box's faces).
+    FrameSpec cmap = s;
+    cmap.dvr.transfer =
+        std::make_shared<const TransferFunction>(*TransferFunction::preset("viridis", "tf"));
+    auto cctx = FrameContext::create(cmap, vol->view());
+    ASSERT_TRUE(cctx.ok()) << cctx.message();
+    ASSERT_NE(cctx->dvr(), nullptr);
+    EXPECT_DOUBLE_EQ(cctx->dvr()->transfer().opacity(0.5), 0.05);
+    EXPECT_EQ(cctx->dvr()->transfer().color(0.5), cmap.dvr.transfer->color(0.5));
     // Shading changes the picture and casts no shadow ray.
     FrameSpec flat = s;
     flat.dvr.shading = false;
