@@ -52,7 +52,7 @@ struct RenderOptions {
         depthCueColor, dvrWindow;
     std::string transferFunction;  // a colour map's name or a JSON file
     std::string dvrMethod;
-    double dvrStep = 0, earlyTermination = 0;
+    double dvrStep = 0, earlyTermination = 0, dvrUnitDistance = 0;
     bool dvrShading = false;
     std::vector<std::string> lights;
     double fov = 0, cameraHeight = 0, ambient = 0, diffuse = 0, specular = 0, shininess = 0,
@@ -257,6 +257,7 @@ Status applyOverrides(const RenderOptions& o, render::Scene& s) {
     }
     if (o.has("--dvr-step")) f.dvr.step = o.dvrStep;
     if (o.has("--early-termination")) f.dvr.earlyTermination = o.earlyTermination;
+    if (o.has("--dvr-unit-distance")) f.dvr.unitDistance = o.dvrUnitDistance;
     if (o.dvrShading) f.dvr.shading = true;
     if (!o.dvrMethod.empty()) f.dvr.preintegrated = o.dvrMethod == "preintegrated";
     if (!o.transferFunction.empty()) {
@@ -566,6 +567,9 @@ void addRenderCommand(CLI::App& app, int& exitCode) {
         ->delimiter(',')->group(what);
     cmd->add_option("--dvr-step", o->dvrStep, "DVR: sample spacing in voxels (default 0.5)")
         ->check(CLI::Range(0.01, 8.0))->group(what);
+    cmd->add_option("--dvr-unit-distance", o->dvrUnitDistance,
+                    "DVR: the transfer function's opacity is per this many voxels (default 1)")
+        ->check(CLI::Range(1e-6, 1e6))->group(what);
     cmd->add_option("--early-termination", o->earlyTermination,
                     "DVR: stop a ray at this opacity (default 0.99; 1: never)")
         ->check(CLI::Range(0.0, 1.0))->group(what);

@@ -133,6 +133,15 @@ TEST_F(RenderDefaults, EverySceneFieldCanComeFromAnOption) {
              "image": {"width": 32, "height": 24}})",
          "--mode mip --mip-window 0.1,0.9 --mip-color 1,0.5,0.2 --projection orthographic "
          "--camera-height 30 --width 32 --height 24"},
+        {"dvr",
+         R"({"mode": "dvr", "dvr": {"window": [0.05, 0.95], "step": 0.7, "unit_distance": 2,
+                                    "early_termination": 0.95, "shading": true,
+                                    "method": "preintegrated"},
+             "transfer_function": {"colormap": "viridis"},
+             "image": {"width": 32, "height": 24}})",
+         "--mode dvr --dvr-window 0.05,0.95 --dvr-step 0.7 --dvr-unit-distance 2 "
+         "--early-termination 0.95 --dvr-shading --dvr-method preintegrated "
+         "--transfer-function viridis --width 32 --height 24"},
     };
     for (const Case& c : cases) {
         SCOPED_TRACE(c.name);
