@@ -53,7 +53,7 @@ def test_unknown_and_mistyped_scene_fields(sphere8):
     with pytest.raises(ValueError, match="camera.fovy: .*number"):
         sphere8.render(camera={"fovy": "wide"})
     with pytest.raises(ValueError, match="mode"):
-        sphere8.render(mode="dvr")
+        sphere8.render(mode="volume")
     with pytest.raises(ValueError, match="isovalue: 1000 is outside the data range"):
         sphere8.render(isovalue=1000, **SMALL)
     with pytest.raises(ValueError, match="isovalue"):
