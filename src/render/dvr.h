@@ -67,8 +67,12 @@ public:
     double earlyTermination() const { return earlyTermination_; }
     const TransferFunction& transfer() const { return *tf_; }
 
-    // Window position in [0, 1] of a value (clamped: values outside take the ends' colours).
-    double position(double v) const { return std::clamp((v - lo_) * invWidth_, 0.0, 1.0); }
+    // Window position in [0, 1] of a value (clamped: values outside take the ends' colours; a NaN
+    // voxel, possible in float data, counts as the window's bottom, never as an index).
+    double position(double v) const {
+        const double t = (v - lo_) * invWidth_;
+        return t > 0 ? (t < 1 ? t : 1.0) : 0.0;
+    }
 
     // False only when every value in [vmin, vmax] has zero opacity. O(1).
     bool visible(double vmin, double vmax) const {
@@ -91,7 +95,9 @@ public:
     // Pre-integration: colour and opacity of a segment of `voxels` length over which the value
     // goes linearly from vf to vb.
     void segment(double vf, double vb, double voxels, Vec3& color, double& alpha) const {
-        const double xf = (vf - lo_) * invWidth_, xb = (vb - lo_) * invWidth_;
+        double xf = (vf - lo_) * invWidth_, xb = (vb - lo_) * invWidth_;
+        if (std::isnan(xf)) xf = 0;  // a NaN voxel: the window's bottom, as position() has it
+        if (std::isnan(xb)) xb = 0;
         double tauMean;
         if (std::abs(xb - xf) < 1e-9) {
             const double x = std::clamp(0.5 * (xf + xb), 0.0, 1.0);

@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 #include <memory>
 #include <random>
 
@@ -336,6 +337,28 @@ TEST(Dvr, SameImageForAnyThreadCountAndForBatchedAccess) {
     EXPECT_GT(diff / double(shaded.size()), 1e-3);
     EXPECT_EQ(shadedC.shadowRays, 0u);
     EXPECT_GT(shadedC.samples, 0u);
+}
+
+TEST(Dvr, NanVoxelsInFloatDataRenderAsTheWindowsBottom) {
+    const float nan = std::numeric_limits<float>::quiet_NaN();
+    auto vol = MemVolume::make({20, 18, 22}, [&](uint64_t x, uint64_t y, uint64_t z) {
+        return (x + y + z) % 7 == 0 ? nan : float(x + y);
+    });
+    for (const bool pre : {false, true}) {
+        FrameSpec s = dvrSpec(tfOf({{0, Vec3(1, 0, 0), 0.3}, {1, Vec3(0, 0, 1), 0.6}}), 0, 40);
+        s.dvr.preintegrated = pre;
+        s.dvr.shading = true;
+        s.camera.eye = {-20, 9, 30};
+        s.camera.target = {10, 9, 11};
+        const auto px = renderAll(s, vol->view(), vol->access());
+        ASSERT_FALSE(px.empty());
+        int lit = 0;
+        for (const Pixel& p : px) {
+            for (int c = 0; c < 3; ++c) ASSERT_TRUE(std::isfinite(p.rgb[c])) << pre;
+            lit += p.hit();
+        }
+        EXPECT_GT(lit, 50) << pre;
+    }
 }
 
 TEST(Dvr, MalformedFieldsAreNamed) {
