@@ -39,6 +39,8 @@ struct DicomOptions {
     std::string orientation = "1\\0\\0\\0\\1\\0";
     int axis = 2;  // the patient axis the positions advance along
     double dz = 2.5;
+    // Set: slice z is at (−10, 20, 30) + z·step instead (an oblique stack); axis, dz unused.
+    std::optional<std::array<double, 3>> step;
     bool rgb = false;
     // false: no RescaleSlope/RescaleIntercept, no PixelSpacing element.
     bool rescaleTags = true, spacingTag = true;
@@ -94,7 +96,11 @@ void writeSlice(const std::string& path, Dims3 d, const std::vector<int32_t>& ra
     ds->putAndInsertUint16(DCM_HighBit, uint16_t(o.bitsStored - 1));
     ds->putAndInsertUint16(DCM_PixelRepresentation, o.signedPixels ? 1 : 0);
     double pos[3] = {-10.0, 20.0, 30.0};
-    pos[o.axis] += double(z) * o.dz;
+    if (o.step) {
+        for (int a = 0; a < 3; ++a) pos[a] += double(z) * (*o.step)[size_t(a)];
+    } else {
+        pos[o.axis] += double(z) * o.dz;
+    }
     char buf[256];
     std::snprintf(buf, sizeof buf, "%.6f\\%.6f\\%.6f", pos[0], pos[1], pos[2]);
     ds->putAndInsertString(DCM_ImagePositionPatient, buf);
@@ -384,6 +390,93 @@ TEST(ImportDicom, DicomdirWrittenByDcmtk) {
     fs::remove(dir.path() / "cd" / "SERIES1" / "IM997");
     expectFailure(dicomdir, InputFormat::kDicom,
                   {"DICOMDIR: references", "IM997", "does not exist"});
+}
+
+// Orientation: ImageOrientationPatient (row, column directions), PixelSpacing and the sorted
+// slices' ImagePositionPatient give the index-to-world transform in LPS, checked against
+// transforms worked out by hand; the rescale is recorded as the value scale. (The slices are
+// sorted along row × column, so a DICOM transform is never left-handed.) A non-orthogonal or
+// non-unit orientation is refused naming the file and the field.
+TEST(ImportDicom, OrientationFromTheSeries) {
+    TempDir dir;
+    const Dims3 d{5, 4, 3};
+    auto load = [&](const std::string& name, const DicomOptions& o) {
+        writeSeries(dir.path() / name, d, rawValues(d, o, 5), o);
+        return importDicom(dir.file(name));
+    };
+    // Axial: i → 0.5 x (column spacing), j → 0.75 y (row spacing), k → 2.5 z.
+    auto axial = load("axial", DicomOptions{});
+    ASSERT_TRUE(axial.ok()) << axial.message();
+    ASSERT_TRUE(axial->indexToWorld.has_value());
+    EXPECT_EQ(axial->indexToWorld->space, "LPS");
+    expectTransform(*axial->indexToWorld, {{{0.5, 0, 0, -10}, {0, 0.75, 0, 20}, {0, 0, 2.5, 30}}});
+    ASSERT_TRUE(axial->valueScale.has_value());
+    EXPECT_EQ(axial->valueScale->slope, 1);
+    EXPECT_EQ(axial->valueScale->intercept, -1024);
+    // Coronal: columns down (−z), slices along +y = row × column.
+    DicomOptions coronal;
+    coronal.orientation = "1\\0\\0\\0\\0\\-1";
+    coronal.axis = 1;
+    coronal.dz = 1.5;
+    auto cor = load("coronal", coronal);
+    ASSERT_TRUE(cor.ok()) << cor.message();
+    expectTransform(*cor->indexToWorld, {{{0.5, 0, 0, -10}, {0, 0, 1.5, 20}, {0, -0.75, 0, 30}}});
+    // Descending positions: sorted, the first voxel is the last slice written.
+    DicomOptions desc;
+    desc.dz = -2.5;
+    auto de = load("descending", desc);
+    ASSERT_TRUE(de.ok()) << de.message();
+    expectTransform(*de->indexToWorld, {{{0.5, 0, 0, -10}, {0, 0.75, 0, 20}, {0, 0, 2.5, 25}}});
+    // Oblique: rows at 30° in the axial plane, columns down; the normal row × column is
+    // (−sin 30°, cos 30°, 0), the slices 2 mm apart along it.
+    const double c = std::cos(M_PI / 6), sn = std::sin(M_PI / 6);
+    DicomOptions obl;
+    char buf[128];
+    std::snprintf(buf, sizeof buf, "%.10f\\%.10f\\0\\0\\0\\-1", c, sn);
+    obl.orientation = buf;
+    obl.step = std::array<double, 3>{-2 * sn, 2 * c, 0};
+    obl.slope = 0.5;
+    obl.intercept = 1.25;
+    auto ob = load("oblique", obl);
+    ASSERT_TRUE(ob.ok()) << ob.message();
+    expectTransform(*ob->indexToWorld, {{{0.5 * c, 0, -2 * sn, -10},
+                                         {0.5 * sn, 0, 2 * c, 20},
+                                         {0, -0.75, 0, 30}}}, 1e-5);
+    EXPECT_NEAR(ob->spacing[2], 2.0, 1e-5);
+    EXPECT_GT(ob->indexToWorld->determinant(), 0);
+    ASSERT_TRUE(ob->valueScale.has_value());
+    EXPECT_EQ(ob->valueScale->slope, 0.5);
+    EXPECT_EQ(ob->valueScale->intercept, 1.25);
+    EXPECT_EQ(ob->valueScale->from, "DICOM RescaleSlope/RescaleIntercept");
+    // Into the .vmdsm header and back.
+    auto r = brickVolume(*ob, dir.file("ob.vmdsm"), quietOptions());
+    ASSERT_TRUE(r.ok()) << r.message();
+    auto vol = BrickedVolume::open(dir.file("ob.vmdsm"));
+    ASSERT_TRUE(vol.ok()) << vol.message();
+    ASSERT_TRUE(vol->header().indexToWorld.has_value());
+    EXPECT_EQ(*vol->header().indexToWorld, *ob->indexToWorld);
+    ASSERT_TRUE(vol->header().valueScale.has_value());
+    EXPECT_EQ(*vol->header().valueScale, *ob->valueScale);
+    // No rescale tags: no value scale.
+    DicomOptions bare;
+    bare.rescaleTags = false;
+    bare.intercept = 0;
+    auto ba = load("bare", bare);
+    ASSERT_TRUE(ba.ok()) << ba.message();
+    EXPECT_FALSE(ba->valueScale.has_value());
+
+    // Bad orientations.
+    DicomOptions skew;
+    skew.orientation = "1\\0\\0\\0.1\\0.995\\0";  // unit, but 84° apart
+    writeSeries(dir.path() / "skew", d, rawValues(d, skew, 5), skew);
+    expectFailure(dir.file("skew"), InputFormat::kDicom,
+                  {"skew/IM", "ImageOrientationPatient 1\\0\\0\\0.1\\0.995\\0",
+                   "not orthogonal"});
+    DicomOptions scaled;
+    scaled.orientation = "2\\0\\0\\0\\1\\0";
+    writeSeries(dir.path() / "scaled", d, rawValues(d, scaled, 5), scaled);
+    expectFailure(dir.file("scaled"), InputFormat::kDicom,
+                  {"scaled/IM", "ImageOrientationPatient", "lengths 2 and 1", "unit vectors"});
 }
 
 TEST(ImportDicom, BadSeriesFailClearly) {

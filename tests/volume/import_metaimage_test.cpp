@@ -50,6 +50,78 @@ TEST(ImportMetaImage, SpacingHeaderSizeAndAscii) {
     importAndCheck(dir.file("ascii.mha"), InputFormat::kMetaImage, s);
 }
 
+// Orientation: TransformMatrix (axis i's direction, then j's, then k's, as ITK reads it) scaled
+// by ElementSpacing (1.5 1.25 3), and Offset (or Position/Origin), checked against transforms
+// worked out by hand.
+TEST(ImportMetaImage, OrientationFromTransformMatrixAndOffset) {
+    TempDir dir;
+    const Synthetic s = makeSynthetic({6, 5, 4}, SampleType::kInt16, 3);
+    writeFile(dir.file("v.raw"), sampleBytes(s, ByteOrder::kLittle));
+    auto load = [&](const std::string& name, const std::string& fields) {
+        writeFile(dir.file(name), mhdHeader(s, ByteOrder::kLittle, false, "v.raw", fields));
+        return importMetaImage(dir.file(name));
+    };
+    // A 90° rotation about z: i → +y, j → −x.
+    auto rot = load("rot.mhd", "TransformMatrix = 0 1 0 -1 0 0 0 0 1\nOffset = 5 6 7\n"
+                               "AnatomicalOrientation = RAI\n");
+    ASSERT_TRUE(rot.ok()) << rot.message();
+    ASSERT_TRUE(rot->indexToWorld.has_value());
+    EXPECT_EQ(rot->indexToWorld->space, "LPS");
+    expectTransform(*rot->indexToWorld, {{{0, -1.25, 0, 5}, {1.5, 0, 0, 6}, {0, 0, 3, 7}}});
+    EXPECT_GT(rot->indexToWorld->determinant(), 0);
+    importAndCheck(dir.file("rot.mhd"), InputFormat::kMetaImage, s);
+    // Oblique: 30° about x (j and k tilted), Position as the offset's other name.
+    const double c = std::cos(M_PI / 6), sn = std::sin(M_PI / 6);
+    char buf[256];
+    std::snprintf(buf, sizeof buf, "TransformMatrix = 1 0 0 0 %.17g %.17g 0 %.17g %.17g\n"
+                                   "Position = -1 -2 -3\n", c, sn, -sn, c);
+    auto obl = load("oblique.mha", buf);
+    ASSERT_TRUE(obl.ok()) << obl.message();
+    expectTransform(*obl->indexToWorld, {{{1.5, 0, 0, -1},
+                                          {0, 1.25 * c, -3 * sn, -2},
+                                          {0, 1.25 * sn, 3 * c, -3}}});
+    EXPECT_NEAR(obl->spacing[1], 1.25, 1e-12);
+    // Flipped: k reversed; a negative determinant. Origin as a third name.
+    auto flip = load("flip.mhd", "TransformMatrix = 1 0 0 0 1 0 0 0 -1\nOrigin = 0 0 9\n");
+    ASSERT_TRUE(flip.ok()) << flip.message();
+    expectTransform(*flip->indexToWorld, {{{1.5, 0, 0, 0}, {0, 1.25, 0, 0}, {0, 0, -3, 9}}});
+    EXPECT_LT(flip->indexToWorld->determinant(), 0);
+    // Offset alone: axis-aligned, moved.
+    auto moved = load("moved.mhd", "Offset = 1 2 3\n");
+    ASSERT_TRUE(moved.ok()) << moved.message();
+    expectTransform(*moved->indexToWorld, {{{1.5, 0, 0, 1}, {0, 1.25, 0, 2}, {0, 0, 3, 3}}});
+    // Neither: no orientation.
+    auto plain = load("plain.mhd", "");
+    ASSERT_TRUE(plain.ok()) << plain.message();
+    EXPECT_FALSE(plain->indexToWorld.has_value());
+    // Into the .vmdsm header and back.
+    auto r = brickVolume(*obl, dir.file("o.vmdsm"), quietOptions());
+    ASSERT_TRUE(r.ok()) << r.message();
+    auto vol = BrickedVolume::open(dir.file("o.vmdsm"));
+    ASSERT_TRUE(vol.ok()) << vol.message();
+    ASSERT_TRUE(vol->header().indexToWorld.has_value());
+    EXPECT_EQ(*vol->header().indexToWorld, *obl->indexToWorld);
+
+    // Bad orientations: refused naming the file and the field.
+    auto bad = [&](const std::string& name, const std::string& fields,
+                   const std::vector<std::string>& needles) {
+        writeFile(dir.file(name), mhdHeader(s, ByteOrder::kLittle, false, "v.raw", fields));
+        std::vector<std::string> n = needles;
+        n.push_back(name);
+        expectFailure(dir.file(name), InputFormat::kMetaImage, n);
+    };
+    bad("singular.mhd", "TransformMatrix = 1 0 0 1 0 0 0 0 1\n", {"TransformMatrix", "singular"});
+    bad("nan.mhd", "TransformMatrix = 1 0 0 0 nan 0 0 0 1\n", {"TransformMatrix", "nan"});
+    bad("inf.mhd", "Offset = 0 inf 0\n", {"Offset", "inf"});
+    bad("eight.mhd", "TransformMatrix = 1 0 0 0 1 0 0 0\n",
+        {"TransformMatrix has 8 values, expected 9"});
+    std::string zero = mhdHeader(s, ByteOrder::kLittle, false, "v.raw", "Offset = 0 0 0\n");
+    zero.replace(zero.find("ElementSpacing = 1.5"), 20, "ElementSpacing = 0.0");
+    writeFile(dir.file("zero.mhd"), zero);
+    expectFailure(dir.file("zero.mhd"), InputFormat::kMetaImage,
+                  {"zero.mhd", "ElementSpacing", "zero or negative spacing"});
+}
+
 TEST(ImportMetaImage, BrokenFiles) {
     TempDir dir;
     const Synthetic s = makeSynthetic({8, 8, 8}, SampleType::kFloat32);

@@ -94,6 +94,108 @@ TEST(ImportNrrd, SkipsAndSpacing) {
     importAndCheck(dir.file("dirs.nrrd"), InputFormat::kNrrd, s);
 }
 
+// Orientation: space directions and space origin become the index-to-world transform in LPS
+// (RAS: x and y negated; LAS: y negated), checked against transforms worked out by hand.
+TEST(ImportNrrd, OrientationFromSpaceDirections) {
+    TempDir dir;
+    const Synthetic s = makeSynthetic({6, 5, 4}, SampleType::kUint8, 2);
+    const std::string bytes = sampleBytes(s, ByteOrder::kLittle);
+    auto load = [&](const std::string& name, const std::string& fields, uint64_t steps = 1) {
+        std::string h = "NRRD0005\ntype: uchar\ndimension: " + std::string(steps > 1 ? "4" : "3") +
+                        "\nsizes: 6 5 4" + (steps > 1 ? " " + std::to_string(steps) : "") +
+                        "\nencoding: raw\n" + fields + "\n";
+        std::string data;
+        for (uint64_t t = 0; t < steps; ++t) data += bytes;
+        writeFile(dir.file(name), h + data);
+        return importNrrd(dir.file(name));
+    };
+    // Oblique in RAS: 30° about z, spacings 0.8, 0.9, 2.5, origin (10, −20, 30). In LPS the
+    // x and y rows are negated (the same transform as the NIfTI sform test).
+    const double c30 = std::cos(M_PI / 6), s30 = std::sin(M_PI / 6);
+    char buf[512];
+    std::snprintf(buf, sizeof buf,
+                  "space: right-anterior-superior\nspace directions: (%.17g,%.17g,0) "
+                  "(%.17g,%.17g,0) (0,0,2.5)\nspace origin: (10,-20,30)\n",
+                  0.8 * c30, 0.8 * s30, -0.9 * s30, 0.9 * c30);
+    auto ras = load("ras.nrrd", buf);
+    ASSERT_TRUE(ras.ok()) << ras.message();
+    ASSERT_TRUE(ras->indexToWorld.has_value());
+    EXPECT_EQ(ras->indexToWorld->space, "LPS");
+    expectTransform(*ras->indexToWorld, {{{-0.69282032, 0.45, 0, -10},
+                                          {-0.4, -0.77942286, 0, 20},
+                                          {0, 0, 2.5, 30}}});
+    EXPECT_NEAR(ras->spacing[0], 0.8, 1e-12);
+    EXPECT_NEAR(ras->spacing[1], 0.9, 1e-12);
+    EXPECT_NEAR(ras->spacing[2], 2.5, 1e-12);
+    EXPECT_GT(ras->indexToWorld->determinant(), 0);
+    importAndCheck(dir.file("ras.nrrd"), InputFormat::kNrrd, s);
+
+    // Flipped (i and j swapped) in LPS: kept as written; a negative determinant.
+    auto flip = load("flip.nrrd", "space: LPS\nspace directions: (0,0.8,0) (0.9,0,0) (0,0,2.5)\n"
+                                  "space origin: (1,2,3)\n");
+    ASSERT_TRUE(flip.ok()) << flip.message();
+    expectTransform(*flip->indexToWorld, {{{0, 0.9, 0, 1}, {0.8, 0, 0, 2}, {0, 0, 2.5, 3}}});
+    EXPECT_LT(flip->indexToWorld->determinant(), 0);
+    // LAS: y negated; no origin: voxel 0 at the world origin.
+    auto las = load("las.nrrd", "space: left-anterior-superior\n"
+                                "space directions: (1,0,0) (0,2,0) (0,0,3)\n");
+    ASSERT_TRUE(las.ok()) << las.message();
+    expectTransform(*las->indexToWorld, {{{1, 0, 0, 0}, {0, -2, 0, 0}, {0, 0, 3, 0}}});
+    // A space that is not anatomical is kept and named; "spacings" beside directions ignored.
+    auto xyz = load("xyz.nrrd", "space: scanner-xyz\nspace directions: (1,0,0) (0,1,1) (0,0,2)\n"
+                                "space origin: (0,0,-4)\n");
+    ASSERT_TRUE(xyz.ok()) << xyz.message();
+    EXPECT_EQ(xyz->indexToWorld->space, "scanner-xyz");
+    expectTransform(*xyz->indexToWorld, {{{1, 0, 0, 0}, {0, 1, 0, 0}, {0, 1, 2, -4}}});
+    EXPECT_NEAR(xyz->spacing[1], std::sqrt(2.0), 1e-12);
+    // 4-D: the time axis's direction is "none"; every step gets the one transform.
+    auto four = load("four.nrrd", "space: RAS\nspace directions: (2,0,0) (0,2,0) (0,0,2) none\n"
+                                  "kinds: domain domain domain list\n", 3);
+    ASSERT_TRUE(four.ok()) << four.message();
+    EXPECT_EQ(four->timesteps, 3u);
+    expectTransform(*four->indexToWorld, {{{-2, 0, 0, 0}, {0, -2, 0, 0}, {0, 0, 2, 0}}});
+    // Without space directions: spacing only, no orientation.
+    auto plain = load("plain.nrrd", "spacings: 1 2 3\n");
+    ASSERT_TRUE(plain.ok()) << plain.message();
+    EXPECT_FALSE(plain->indexToWorld.has_value());
+
+    // Into the .vmdsm header and back.
+    auto r = brickVolume(*ras, dir.file("ras.vmdsm"), quietOptions());
+    ASSERT_TRUE(r.ok()) << r.message();
+    auto vol = BrickedVolume::open(dir.file("ras.vmdsm"));
+    ASSERT_TRUE(vol.ok()) << vol.message();
+    ASSERT_TRUE(vol->header().indexToWorld.has_value());
+    EXPECT_EQ(*vol->header().indexToWorld, *ras->indexToWorld);
+
+    // Bad orientations: refused naming the file and the field.
+    auto bad = [&](const std::string& name, const std::string& fields,
+                   const std::vector<std::string>& needles) {
+        std::string h = "NRRD0005\ntype: uchar\ndimension: 3\nsizes: 6 5 4\nencoding: raw\n" +
+                        fields + "\n";
+        writeFile(dir.file(name), h + bytes);
+        std::vector<std::string> n = needles;
+        n.push_back(name);
+        expectFailure(dir.file(name), InputFormat::kNrrd, n);
+    };
+    bad("singular.nrrd", "space: LPS\nspace directions: (1,0,0) (2,0,0) (0,0,1)\n",
+        {"'space directions'", "singular"});
+    bad("zero.nrrd", "space: LPS\nspace directions: (1,0,0) (0,0,0) (0,0,1)\n",
+        {"'space directions'", "zero vector"});
+    bad("nan.nrrd", "space: LPS\nspace directions: (nan,0,0) (0,1,0) (0,0,1)\n",
+        {"'space directions'", "nan"});
+    bad("inf.nrrd", "space: LPS\nspace directions: (1,0,0) (0,1,0) (0,0,1)\n"
+                    "space origin: (inf,0,0)\n",
+        {"'space origin'", "inf"});
+    bad("two.nrrd", "space: LPS\nspace directions: (1,0) (0,1) (0,0)\n",
+        {"'space directions'", "2 components"});
+    bad("none.nrrd", "space: LPS\nspace directions: (1,0,0) none (0,0,1)\n",
+        {"axis 1 is 'none'"});
+    bad("four.nrrd", "space: LPS\nspace directions: (1,0,0) (0,1,0) (0,0,1) (1,1,1)\n",
+        {"more than 3 vectors"});
+    bad("space.nrrd", "space: up-down-sideways\nspace directions: (1,0,0) (0,1,0) (0,0,1)\n",
+        {"'space' = 'up-down-sideways'"});
+}
+
 TEST(ImportNrrd, BrokenFiles) {
     TempDir dir;
     const Synthetic s = makeSynthetic({16, 16, 16}, SampleType::kInt16);

@@ -7,9 +7,12 @@
 // normal (the cross product of the ImageOrientationPatient row and column directions). Spacing:
 // x and y from PixelSpacing (row spacing \ column spacing, so x = the second value), z from the
 // positions, which must be evenly spaced (a missing or duplicated slice is refused, not
-// resampled). Values are the stored values mapped by RescaleSlope/RescaleIntercept: an integer
-// type when every slope and intercept is an integer (the narrowest of uint8, uint16, int16 that
-// holds the range BitsStored allows after rescaling, else int32, which the bricker stores as
+// resampled). Orientation: ImageOrientationPatient (refused unless two orthogonal unit vectors),
+// the slice normal and the first slice's ImagePositionPatient give the index-to-world transform
+// in LPS, DICOM's patient space. Values are the stored values mapped by
+// RescaleSlope/RescaleIntercept (recorded as the header's value_scale): an integer type when
+// every slope and intercept is an integer (the narrowest of uint8, uint16, int16 that holds the
+// range BitsStored allows after rescaling, else int32, which the bricker stores as
 // float32 when exact), else float32. The decoder loads one slice at a time and lets DCMTK decode
 // its transfer syntax (uncompressed in either byte order, deflate, RLE, JPEG baseline, extended
 // and lossless, JPEG-LS; JPEG 2000 is not in DCMTK's free toolkit).
@@ -423,13 +426,34 @@ Status checkSlices(const std::vector<SliceHeader>& sl) {
     return {};
 }
 
+// ImageOrientationPatient must be two unit vectors at right angles (PS3.3 C.7.6.2.1.1). Files
+// round them to a few decimals, so lengths within 1% of 1 and a cosine below 10⁻³ (0.06°) pass;
+// a sheared or scaled pair would place the voxels wrongly and is refused, not orthogonalised.
+Status checkOrientation(const SliceHeader& h) {
+    const auto& o = h.orientation;
+    const std::string v = num(o[0]) + "\\" + num(o[1]) + "\\" + num(o[2]) + "\\" + num(o[3]) +
+                          "\\" + num(o[4]) + "\\" + num(o[5]);
+    for (double x : o)
+        if (!std::isfinite(x))
+            return fail(h.file, ": ImageOrientationPatient ", v, " is not finite");
+    const std::array<double, 3> row{o[0], o[1], o[2]}, col{o[3], o[4], o[5]};
+    const double rl = std::sqrt(dot(row, row.data())), cl = std::sqrt(dot(col, col.data()));
+    if (std::fabs(rl - 1) > 1e-2 || std::fabs(cl - 1) > 1e-2)
+        return fail(h.file, ": ImageOrientationPatient ", v, ": the row and column directions "
+                    "have lengths ", num(rl), " and ", num(cl), "; they must be unit vectors");
+    const double cosine = dot(row, col.data()) / (rl * cl);
+    if (std::fabs(cosine) > 1e-3)
+        return fail(h.file, ": ImageOrientationPatient ", v, ": the row and column directions "
+                    "are not orthogonal (", num(std::acos(std::clamp(cosine, -1.0, 1.0)) * 180 /
+                    M_PI), " degrees apart)");
+    return {};
+}
+
 // Sorts the slices along the normal; returns the slice step (> 0), refusing uneven steps.
 Result<double> orderSlices(const std::string& dir, std::vector<SliceHeader>& sl) {
     const SliceHeader& f0 = sl[0];
+    VMDSM_TRY(checkOrientation(f0));
     const auto n = normalOf(f0.orientation);
-    const double len = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
-    if (!(len > 0.9 && len < 1.1))
-        return fail(f0.file, ": ImageOrientationPatient is not two orthogonal unit vectors");
     for (SliceHeader& h : sl) h.along = dot(n, h.position.data());
     std::sort(sl.begin(), sl.end(),
               [](const SliceHeader& a, const SliceHeader& b) { return a.along < b.along; });
@@ -587,8 +611,41 @@ Result<ImportSource> importDicom(const std::string& path, const std::string& ser
         s.notes.push_back(std::to_string(skipped) + " DICOM files without pixel data skipped");
     if (f0.photometric == "MONOCHROME1")
         s.notes.push_back("MONOCHROME1: values stored as in the file (not inverted)");
-    s.notes.push_back("z-slices ordered by ImagePositionPatient along the slice normal; the "
-                      "orientation itself is not applied");
+    s.notes.push_back("z-slices ordered by ImagePositionPatient along the slice normal");
+    if (f0.hasOrientation) {
+        // DICOM's patient coordinates are LPS. Pixel (column i, row j) of a slice is at
+        // ImagePositionPatient + i·Δc·row direction + j·Δr·column direction (PS3.3 C.7.6.2.1.1),
+        // and the sorted slices step along the normal by the slice spacing.
+        std::array<double, 3> row{f0.orientation[0], f0.orientation[1], f0.orientation[2]};
+        std::array<double, 3> col{f0.orientation[3], f0.orientation[4], f0.orientation[5]};
+        const double rl = std::sqrt(dot(row, row.data())), cl = std::sqrt(dot(col, col.data()));
+        for (double& v : row) v /= rl;
+        for (double& v : col) v /= cl;
+        const auto n = normalOf(f0.orientation);
+        const double nl = std::sqrt(dot(n, n.data()));
+        const std::array<std::array<double, 3>, 3> cols{
+            {{row[0] * s.spacing[0], row[1] * s.spacing[0], row[2] * s.spacing[0]},
+             {col[0] * s.spacing[1], col[1] * s.spacing[1], col[2] * s.spacing[1]},
+             {n[0] / nl * s.spacing[2], n[1] / nl * s.spacing[2], n[2] / nl * s.spacing[2]}}};
+        const WorldTransform t = WorldTransform::fromColumns(
+            cols, f0.hasPosition ? f0.position : std::array<double, 3>{0, 0, 0}, "LPS");
+        VMDSM_TRY(t.check(f0.file +
+                          ": ImageOrientationPatient/ImagePositionPatient/PixelSpacing"));
+        s.indexToWorld = t;
+        s.spacing = t.spacing();
+        s.notes.push_back(std::string("orientation from ImageOrientationPatient and the first "
+                                      "slice's ImagePositionPatient (LPS)") +
+                          (f0.hasPosition ? "" : "; no ImagePositionPatient: origin 0"));
+    } else {
+        s.notes.push_back("no ImageOrientationPatient: no orientation");
+    }
+    if (!identity) {
+        bool same = true;
+        for (const SliceHeader& h : sl)
+            if (h.slope != f0.slope || h.intercept != f0.intercept) same = false;
+        s.valueScale = ValueScale{f0.slope, f0.intercept, "DICOM RescaleSlope/RescaleIntercept",
+                                  !same};
+    }
     std::map<std::string, size_t> xfers;
     for (const SliceHeader& h : sl) ++xfers[h.xfer];
     std::string xferList;

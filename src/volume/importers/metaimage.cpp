@@ -1,9 +1,14 @@
 // MetaImage (ITK MetaIO): .mhd with a separate ElementDataFile, .mha with ElementDataFile = LOCAL
-// (importers.h). Reference: itk.org/Wiki/ITK/MetaIO/Documentation.
+// (importers.h). Reference: itk.org/Wiki/ITK/MetaIO/Documentation. TransformMatrix and Offset
+// (with ElementSpacing) become the index-to-world transform in LPS, as ITK reads them.
 #include <sys/stat.h>
 
+#include <array>
 #include <cmath>
 #include <map>
+#include <string_view>
+#include <utility>
+#include <vector>
 
 #include "volume/importers/importers.h"
 #include "volume/importers/text_fields.h"
@@ -35,6 +40,82 @@ Result<bool> metaBool(const std::string& path, const std::string& key, const std
     if (l == "true" || l == "1" || l == "yes") return true;
     if (l == "false" || l == "0" || l == "no") return false;
     return fail(path, ": MetaImage field ", key, " = '", v, "' is not True or False");
+}
+
+// TransformMatrix (or Rotation/Orientation): nine numbers, the direction of axis i, then of j,
+// then of k (as ITK's MetaImageIO reads them); Offset (or Position/Origin): the world position of
+// voxel (0, 0, 0). World = Offset + Σ index·spacing·direction, in LPS (ITK's convention, which
+// MetaImage files follow). AnatomicalOrientation and CenterOfRotation do not change where the
+// voxels are (ITK ignores both for images); a non-zero CenterOfRotation is noted.
+Status metaOrientation(const std::string& path, std::map<std::string, std::string>& f,
+                       ImportSource& s) {
+    // Keys are stored lower-case; messages use the names as MetaIO spells them.
+    using Key = std::pair<const char*, const char*>;
+    auto field = [&](std::initializer_list<Key> keys, const char** name) -> std::string* {
+        for (const auto& [k, spelled] : keys)
+            if (auto it = f.find(k); it != f.end()) {
+                *name = spelled;
+                return &it->second;
+            }
+        return nullptr;
+    };
+    const char* tmName = nullptr;
+    const char* offName = nullptr;
+    const std::string* tm = field({{"transformmatrix", "TransformMatrix"},
+                                   {"rotation", "Rotation"},
+                                   {"orientation", "Orientation"}},
+                                  &tmName);
+    const std::string* off =
+        field({{"offset", "Offset"}, {"position", "Position"}, {"origin", "Origin"}}, &offName);
+    if (!tm && !off) return {};
+    auto numbers = [&](const std::string& v, const char* key,
+                       size_t n) -> Result<std::vector<double>> {
+        const auto parts = text::splitWhitespace(v);
+        if (parts.size() != n)
+            return fail(path, ": MetaImage ", key, " has ", parts.size(), " values, expected ", n);
+        std::vector<double> out;
+        for (auto p : parts) {
+            auto d = text::parseDouble(p);
+            if (!d) return fail(path, ": MetaImage ", key, ": ", d.message());
+            out.push_back(*d);
+        }
+        return out;
+    };
+    std::array<std::array<double, 3>, 3> cols{{{1, 0, 0}, {0, 1, 0}, {0, 0, 1}}};
+    if (tm) {
+        auto m = numbers(*tm, tmName, 9);
+        if (!m) return m.error();
+        for (size_t a = 0; a < 3; ++a)
+            for (size_t r = 0; r < 3; ++r) cols[a][r] = (*m)[3 * a + r];
+    }
+    for (size_t a = 0; a < 3; ++a) {
+        if (!(s.spacing[a] > 0))
+            return fail(path, ": MetaImage ElementSpacing[", a, "] = ", s.spacing[a],
+                        ": zero spacing");
+        for (size_t r = 0; r < 3; ++r) cols[a][r] *= s.spacing[a];
+    }
+    std::array<double, 3> origin{0, 0, 0};
+    if (off) {
+        auto o = numbers(*off, offName, 3);
+        if (!o) return o.error();
+        origin = {(*o)[0], (*o)[1], (*o)[2]};
+    }
+    const WorldTransform t = WorldTransform::fromColumns(cols, origin, "LPS");
+    VMDSM_TRY(t.check(path + ": MetaImage " + (tm ? std::string(tmName) : "") +
+                      (tm && off ? "/" : "") + (off ? offName : "")));
+    s.indexToWorld = t;
+    s.spacing = t.spacing();
+    std::string note = "orientation from the MetaImage TransformMatrix and Offset (LPS, as ITK)";
+    if (auto it = f.find("anatomicalorientation"); it != f.end())
+        note += "; AnatomicalOrientation " + it->second + " not used (as ITK)";
+    s.notes.push_back(note);
+    if (auto it = f.find("centerofrotation"); it != f.end()) {
+        auto c = numbers(it->second, "CenterOfRotation", 3);
+        if (c && ((*c)[0] != 0 || (*c)[1] != 0 || (*c)[2] != 0))
+            s.notes.push_back("MetaImage CenterOfRotation " + it->second +
+                              " does not move an image's voxels (not used, as ITK)");
+    }
+    return {};
 }
 
 }  // namespace
@@ -96,11 +177,19 @@ Result<ImportSource> importMetaImage(const std::string& path) {
     s.sampleType = *type;
     for (const char* key : {"elementspacing", "elementsize"}) {
         if (!f.count(key)) continue;
+        const char* spelled =
+            std::string_view(key) == "elementspacing" ? "ElementSpacing" : "ElementSize";
         auto v = text::splitWhitespace(f[key]);
         if (v.size() != 3) return fail(path, ": MetaImage ", key, " needs 3 values");
         for (int a = 0; a < 3; ++a) {
             auto d = text::parseDouble(v[a]);
             if (!d) return fail(path, ": MetaImage ", key, ": ", d.message());
+            const bool oriented = f.count("transformmatrix") || f.count("rotation") ||
+                                  f.count("orientation") || f.count("offset") ||
+                                  f.count("position") || f.count("origin");
+            if (oriented && !(*d > 0))
+                return fail(path, ": MetaImage ", spelled, " value ", a + 1, " = ", v[a],
+                            ": zero or negative spacing (with a TransformMatrix/Offset)");
             s.spacing[a] = std::fabs(*d);
         }
         break;  // ElementSpacing wins over ElementSize
@@ -158,10 +247,8 @@ Result<ImportSource> importMetaImage(const std::string& path) {
     } else {
         s.fileOffset = base + uint64_t(headerSize);
     }
-    if (f.count("transformmatrix") || f.count("offset") || f.count("position"))
-        s.notes.push_back("MetaImage TransformMatrix/Offset not applied: voxel axes are stored "
-                          "as x, y, z");
     VMDSM_TRY(validateSource(s));
+    VMDSM_TRY(metaOrientation(path, f, s));
     return s;
 }
 

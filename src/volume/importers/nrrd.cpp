@@ -1,10 +1,16 @@
 // NRRD: attached (.nrrd) and detached (.nhdr) headers (importers.h). Reference: the NRRD file
 // format specification, teem.sourceforge.net/nrrd/format.html (NRRD0001..NRRD0005).
+// Orientation: "space directions" (the world step of each axis) and "space origin" (the world
+// position of the first voxel's centre) become the index-to-world transform; the anatomical
+// spaces are converted to LPS, others kept as named. Without "space directions", "spacings"
+// gives the spacing and there is no orientation.
 #include <sys/stat.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <map>
+#include <string_view>
 
 #include "volume/importers/importers.h"
 #include "volume/importers/text_fields.h"
@@ -54,6 +60,113 @@ Result<uint64_t> skipLines(const std::string& file, uint64_t pos, uint64_t lines
             if ((*chunk)[i] == '\n') --lines;
     }
     return pos;
+}
+
+// "(a,b,c)" at the front of `v` (after blanks): the vector, and `v` moved past it. `field` names
+// the header field in errors.
+Result<std::array<double, 3>> nrrdVector(const std::string& path, const char* field,
+                                         std::string_view& v) {
+    v = text::trim(v);
+    const size_t close = v.find(')');
+    if (v.empty() || v.front() != '(' || close == std::string_view::npos)
+        return fail(path, ": NRRD field '", field, "' is malformed (expected (x,y,z) vectors)");
+    std::string inner(v.substr(1, close - 1));
+    for (char& c : inner)
+        if (c == ',') c = ' ';
+    const auto parts = text::splitWhitespace(inner);
+    if (parts.size() != 3)
+        return fail(path, ": NRRD field '", field, "': a vector has ", parts.size(),
+                    " components, the 3-D space needs 3");
+    std::array<double, 3> out{};
+    for (size_t i = 0; i < 3; ++i) {
+        auto d = text::parseDouble(parts[i]);
+        if (!d) return fail(path, ": NRRD field '", field, "': ", d.message());
+        out[i] = *d;
+    }
+    v = v.substr(close + 1);
+    return out;
+}
+
+// The index-to-world transform from "space directions" and "space origin", in LPS for the
+// anatomical spaces (RAS: x and y negated; LAS: y negated), else in the space as named. Sets
+// nothing without "space directions".
+// `timeAxis`: a 4-D file, whose fourth direction is "none".
+template <typename Get>
+Status nrrdOrientation(const std::string& path, const Get& get, bool timeAxis, ImportSource& s) {
+    const std::string* sd = get({"space directions"});
+    const std::string* so = get({"space origin"});
+    if (!sd) {
+        if (so) s.notes.push_back("NRRD 'space origin' without 'space directions': not applied");
+        return {};
+    }
+    std::array<double, 3> flip{1, 1, 1};
+    std::string space = "unspecified";
+    if (const std::string* sp = get({"space"})) {
+        const std::string n = text::lower(text::trim(*sp));
+        if (n == "left-posterior-superior" || n == "lps") {
+            space = "LPS";
+        } else if (n == "right-anterior-superior" || n == "ras") {
+            space = "LPS";
+            flip = {-1, -1, 1};
+        } else if (n == "left-anterior-superior" || n == "las") {
+            space = "LPS";
+            flip = {1, -1, 1};
+        } else if (n == "scanner-xyz" || n == "3d-right-handed" || n == "3d-left-handed") {
+            space = n;
+        } else if (n.find("-time") != std::string::npos || n == "rast" || n == "last" ||
+                   n == "lpst" || n == "scanner-xyz-time" || n == "3d-right-handed-time" ||
+                   n == "3d-left-handed-time") {
+            return fail(path, ": NRRD space '", *sp, "' has a time axis; only 3-D spaces are "
+                              "supported");
+        } else {
+            return fail(path, ": NRRD field 'space' = '", *sp, "' is not a space NRRD defines");
+        }
+    } else if (const std::string* sdim = get({"space dimension"})) {
+        auto d = text::parseUint(*sdim);
+        if (!d || *d != 3)
+            return fail(path, ": NRRD field 'space dimension' = '", *sdim, "' (only 3)");
+    } else {
+        s.notes.push_back("NRRD 'space directions' without 'space' or 'space dimension': the "
+                          "world space is unspecified");
+    }
+    std::array<std::array<double, 3>, 3> cols{};
+    std::string_view v = *sd;
+    for (int a = 0; a < 3; ++a) {
+        if (text::startsWith(text::trim(v), "none"))
+            return fail(path, ": NRRD 'space directions' axis ", a,
+                        " is 'none' (not a spatial axis)");
+        auto c = nrrdVector(path, "space directions", v);
+        if (!c) return c.error();
+        cols[size_t(a)] = *c;
+    }
+    v = text::trim(v);
+    if (timeAxis && text::startsWith(v, "none")) v = text::trim(v.substr(4));  // the time axis
+    if (!v.empty())
+        return fail(path, ": NRRD field 'space directions' has more than ",
+                    timeAxis ? "3 vectors and 'none'" : "3 vectors");
+    std::array<double, 3> origin{0, 0, 0};
+    if (so) {
+        std::string_view o = *so;
+        auto c = nrrdVector(path, "space origin", o);
+        if (!c) return c.error();
+        origin = *c;
+    } else {
+        s.notes.push_back("NRRD: no 'space origin': voxel (0, 0, 0) at the world origin");
+    }
+    for (int r = 0; r < 3; ++r) {
+        for (auto& c : cols) c[size_t(r)] = 0.0 + flip[size_t(r)] * c[size_t(r)];  // no −0
+        origin[size_t(r)] = 0.0 + flip[size_t(r)] * origin[size_t(r)];
+    }
+    const WorldTransform t = WorldTransform::fromColumns(cols, origin, space);
+    VMDSM_TRY(t.check(path + ": NRRD 'space directions'/'space origin'"));
+    if (get({"spacings"}))
+        s.notes.push_back("NRRD 'spacings' ignored: 'space directions' given (their lengths are "
+                          "the spacing)");
+    s.indexToWorld = t;
+    s.spacing = t.spacing();
+    s.notes.push_back("orientation from the NRRD 'space directions' and 'space origin'" +
+                      (space == "LPS" ? std::string(" (as LPS)") : " (space " + space + ")"));
+    return {};
 }
 
 }  // namespace
@@ -164,7 +277,7 @@ Result<ImportSource> importNrrd(const std::string& path) {
                     sampleTypeName(s.sampleType), " data)");
     }
 
-    if (const std::string* sp = get({"spacings"})) {
+    if (const std::string* sp = get({"spacings"}); sp && !get({"space directions"})) {
         auto v = text::splitWhitespace(*sp);
         if (v.size() != *dim) return fail(path, ": NRRD field 'spacings' needs ", *dim, " values");
         for (int a = 0; a < 3; ++a) {
@@ -177,32 +290,8 @@ Result<ImportSource> importNrrd(const std::string& path) {
                 s.spacing[a] = std::fabs(*d);
             }
         }
-    } else if (const std::string* sd = get({"space directions"})) {
-        // "(a,b,c) (d,e,f) (g,h,i)": the spacing of each axis is its vector's length.
-        std::string_view v = *sd;
-        for (int a = 0; a < 3; ++a) {
-            v = text::trim(v);
-            if (text::startsWith(v, "none"))
-                return fail(path, ": NRRD 'space directions' axis ", a,
-                            " is 'none' (not a spatial axis)");
-            const size_t open = v.find('('), close = v.find(')');
-            if (open != 0 || close == std::string_view::npos)
-                return fail(path, ": NRRD field 'space directions' is malformed");
-            std::string inner(v.substr(1, close - 1));
-            for (char& c : inner)
-                if (c == ',') c = ' ';
-            double n2 = 0;
-            for (auto t : text::splitWhitespace(inner)) {
-                auto d = text::parseDouble(t);
-                if (!d) return fail(path, ": NRRD field 'space directions': ", d.message());
-                n2 += *d * *d;
-            }
-            s.spacing[a] = n2 > 0 ? std::sqrt(n2) : 1.0;
-            v = v.substr(close + 1);
-        }
-        s.notes.push_back("spacing from the lengths of the NRRD 'space directions' (orientation "
-                          "not applied)");
     }
+    VMDSM_TRY(nrrdOrientation(path, get, *dim == 4, s));
 
     int64_t byteSkip = 0;
     uint64_t lineSkip = 0;
