@@ -106,7 +106,9 @@ int serve(const std::shared_ptr<viewer::FrameSource>& source, const ViewArgs& a,
         }
         initial.isovalue = a.isovalue;
     }
-    initial.mode = a.mode == "mip" ? viewer::RenderMode::kMip : viewer::RenderMode::kIsosurface;
+    initial.mode = a.mode == "mip"   ? viewer::RenderMode::kMip
+                   : a.mode == "dvr" ? viewer::RenderMode::kDvr
+                                     : viewer::RenderMode::kIsosurface;
     initial.timestep = info.initialTimestep;
     opt.initialView = initial;
 
@@ -356,7 +358,9 @@ void addViewCommand(CLI::App& app, int& exitCode) {
                     "Render threads (one node; 0: one per core), or per worker (cluster; 0: 2)")
         ->capture_default_str();
     cmd->add_option("--isovalue", a->isovalue, "Initial isovalue (default: Otsu threshold of the histogram)");
-    cmd->add_option("--mode", a->mode, "Initial mode")->check(CLI::IsMember({"iso", "mip"}))->capture_default_str();
+    cmd->add_option("--mode", a->mode, "Initial mode")
+        ->check(CLI::IsMember({"iso", "mip", "dvr"}))
+        ->capture_default_str();
     cmd->add_option("--max-viewers", a->maxViewers, "Pages connected at once")
         ->check(CLI::Range(1, 64))
         ->capture_default_str();

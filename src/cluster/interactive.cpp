@@ -86,8 +86,10 @@ std::optional<FrameJob> InteractiveFeed::next() {
         pending_.reset();
         return std::nullopt;
     }
-    FrameJob j = std::move(*pending_);
-    pending_.reset();
+    // Swapped out rather than moved into a local: GCC 12 misreads the moved-from optional's
+    // payload as maybe-uninitialized (-Werror) once FrameLook holds a shared_ptr.
+    std::optional<FrameJob> j;
+    j.swap(pending_);
     inFlight_ = true;
     return j;
 }

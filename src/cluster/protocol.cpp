@@ -34,6 +34,47 @@ void putVec(Writer& w, const render::Vec3& v) {
 }
 bool getVec(Reader& r, render::Vec3& v) { return r.get(v.x) && r.get(v.y) && r.get(v.z); }
 constexpr uint32_t kFrameMagic = 0x464d5256;  // "VRMF"
+
+// The MIP/DVR part of a look: windows, DVR settings, transfer function. Every number is checked
+// here and the transfer function rebuilt through its validating constructor.
+Status decodeLookVolume(Reader& r, FrameLook& look) {
+    uint8_t flags = 0;
+    uint32_t np = 0;
+    if (!r.get(look.mipLo) || !r.get(look.mipHi) || !r.get(look.dvrLo) || !r.get(look.dvrHi) ||
+        !r.get(look.dvrStep) || !r.get(flags) || !r.get(np))
+        return fail("frame message: truncated look (MIP/DVR)");
+    for (double v : {look.mipLo, look.mipHi, look.dvrLo, look.dvrHi, look.dvrStep})
+        if (!std::isfinite(v)) return fail("frame message: a non-finite MIP/DVR setting in the look");
+    if (flags > 3) return fail("frame message: bad DVR flags in the look");
+    look.dvrShading = (flags & 1) != 0;
+    look.dvrPreintegrated = (flags & 2) != 0;
+    if (np == 0) return {};
+    if (np > kMaxFrameTfPoints)
+        return fail("frame message: ", np, " transfer-function points (at most ", kMaxFrameTfPoints, ")");
+    std::vector<render::TfPoint> pts(np);
+    for (render::TfPoint& q : pts)
+        if (!r.get(q.x) || !getVec(r, q.color) || !r.get(q.opacity))
+            return fail("frame message: truncated transfer function");
+    auto tf = render::TransferFunction::fromPoints(std::move(pts), "frame message: transfer function");
+    if (!tf) return tf.error();
+    uint32_t nc = 0;
+    if (!r.get(nc)) return fail("frame message: truncated transfer function");
+    if (nc > kMaxFrameTfPoints)
+        return fail("frame message: ", nc, " opacity points (at most ", kMaxFrameTfPoints, ")");
+    if (nc == 1) return fail("frame message: an opacity curve of one point");
+    std::vector<std::pair<double, double>> curve(nc);
+    for (size_t i = 0; i < curve.size(); ++i) {
+        auto& [x, a] = curve[i];
+        if (!r.get(x) || !r.get(a)) return fail("frame message: truncated opacity curve");
+        if (!(x >= 0 && x <= 1 && a >= 0 && a <= 1) || (i > 0 && !(x > curve[i - 1].first)))
+            return fail("frame message: opacity curve point ", i, " out of order or outside [0, 1]");
+    }
+    if (nc > 0 && (curve.front().first != 0 || curve.back().first != 1))
+        return fail("frame message: the opacity curve must run from 0 to 1");
+    look.transfer = std::make_shared<const render::TransferFunction>(
+        nc > 0 ? tf->withOpacityCurve(std::move(curve)) : std::move(*tf));
+    return {};
+}
 }  // namespace
 
 std::vector<std::byte> encodeFrame(const FrameParams& p) {
@@ -68,6 +109,26 @@ std::vector<std::byte> encodeFrame(const FrameParams& p) {
             putVec(w, l.color);
             w.put(l.intensity);
         }
+        w.put(p.look->mipLo);
+        w.put(p.look->mipHi);
+        w.put(p.look->dvrLo);
+        w.put(p.look->dvrHi);
+        w.put(p.look->dvrStep);
+        w.put(uint8_t((p.look->dvrShading ? 1 : 0) | (p.look->dvrPreintegrated ? 2 : 0)));
+        const render::TransferFunction* tf = p.look->transfer.get();
+        w.put(uint32_t(tf ? tf->points().size() : 0));
+        if (tf) {
+            for (const render::TfPoint& q : tf->points()) {
+                w.put(q.x);
+                putVec(w, q.color);
+                w.put(q.opacity);
+            }
+            w.put(uint32_t(tf->opacityCurve().size()));
+            for (const auto& [x, a] : tf->opacityCurve()) {
+                w.put(x);
+                w.put(a);
+            }
+        }
     }
     w.put(uint32_t(p.workers.size()));
     for (int32_t r : p.workers) w.put(r);
@@ -96,7 +157,7 @@ Result<FrameParams> decodeFrame(std::span<const std::byte> body) {
         uint32_t nl = 0;
         if (!r.get(look.mode) || !r.get(look.effects) || !r.get(look.view) || !r.get(nl))
             return fail("frame message: truncated look");
-        if (look.mode > uint8_t(render::Mode::kMip) ||
+        if (look.mode > uint8_t(render::Mode::kDvr) ||
             look.view > uint8_t(render::View::kTilesBricks) ||
             (look.effects & ~render::effect::kAllSurface) != 0)
             return fail("frame message: bad mode, view or effects in the look");
@@ -116,6 +177,7 @@ Result<FrameParams> decodeFrame(std::span<const std::byte> body) {
                 !std::isfinite(l.intensity))
                 return fail("frame message: a light with a non-finite value");
         }
+        VMDSM_TRY(decodeLookVolume(r, look));
         p.look = std::move(look);
     }
     if (!r.get(n)) return fail("frame message: truncated");

@@ -85,11 +85,21 @@ void unpackPixel(PixelFormat f, const std::byte* in, render::Pixel& p);
 // What an interactive frame (the viewer) changes beyond camera, isovalue and image size; a frame
 // without it renders with the run's base FrameSpec as it is (sessions).
 inline constexpr uint32_t kMaxFrameLights = net::limits::kMaxFrameLights;
+// Control points a look's transfer function may have on the wire (colours and opacity curve each).
+inline constexpr uint32_t kMaxFrameTfPoints = 256;
 struct FrameLook {
     uint8_t mode = 0;                   // render::Mode
     uint32_t effects = 0;               // render::effect bits (surface effects; kMip comes from mode)
     uint8_t view = 0;                   // render::View (the diagnostic views)
     std::vector<render::Light> lights;  // empty: the base's lights; at most kMaxFrameLights
+    // MIP and DVR: the windows and DVR settings replace the base's; hi < lo keeps the base's
+    // window. The transfer function (null: the base's) serves both, as in a scene file. On the
+    // wire it is its colour points and opacity curve, validated again when decoded.
+    double mipLo = 0, mipHi = -1;
+    double dvrLo = 0, dvrHi = -1;
+    double dvrStep = 0.5;
+    bool dvrShading = false, dvrPreintegrated = false;
+    std::shared_ptr<const render::TransferFunction> transfer;
 };
 
 struct FrameParams {

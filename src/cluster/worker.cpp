@@ -21,6 +21,19 @@ render::FrameSpec frameSpecFor(const render::FrameSpec& base, const FrameParams&
         s.effects = p.look->effects;
         s.view = render::View(p.look->view);
         if (!p.look->lights.empty()) s.lights = p.look->lights;
+        const FrameLook& l = *p.look;
+        if (l.mipHi > l.mipLo) {
+            s.mip.lo = l.mipLo;
+            s.mip.hi = l.mipHi;
+        }
+        if (l.dvrHi > l.dvrLo) {
+            s.dvr.lo = l.dvrLo;
+            s.dvr.hi = l.dvrHi;
+        }
+        s.dvr.step = l.dvrStep;
+        s.dvr.shading = l.dvrShading;
+        s.dvr.preintegrated = l.dvrPreintegrated;
+        if (l.transfer) s.mip.transfer = s.dvr.transfer = l.transfer;
     }
     return s;
 }

@@ -101,6 +101,14 @@ cluster::FrameJob ClusterFrameSource::jobFor(const ViewState& view) {
     look.effects = s.effects;
     look.view = uint8_t(s.view);
     look.lights = s.lights;
+    look.mipLo = s.mip.lo;
+    look.mipHi = s.mip.hi;
+    look.dvrLo = s.dvr.lo;
+    look.dvrHi = s.dvr.hi;
+    look.dvrStep = s.dvr.step;
+    look.dvrShading = s.dvr.shading;
+    look.dvrPreintegrated = s.dvr.preintegrated;
+    look.transfer = s.dvr.transfer;
     j.look = std::move(look);
     return j;
 }

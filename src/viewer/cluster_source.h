@@ -3,8 +3,8 @@
 // page asks for, over any DSM mode, with the workers on other processes or machines.
 //
 // A ViewState becomes a cluster::FrameJob: camera, isovalue, timestep, the scaled frame size,
-// and a FrameLook with the mode, effects, diagnostic view and the lights of
-// TileRendererSource::fromView (the run's base FrameSpec is fromView of the initial view, so
+// and a FrameLook with the mode, effects, diagnostic view, lights, MIP and DVR windows, DVR
+// settings and transfer function of TileRendererSource::fromView (the run's base FrameSpec is fromView of the initial view, so
 // colours, ambient and background agree): the same view gives the same pixels as the
 // single-node source. Pixels travel as RGB floats and are converted to RGB8 here exactly as
 // TileRendererSource does.

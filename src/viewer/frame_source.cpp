@@ -70,6 +70,16 @@ ViewState defaultView(const DataInfo& info, const Histogram& h, uint32_t width, 
     v.camera.target = c;
     v.camera.up = {0, 0, 1};
     v.isovalue = otsuThreshold(h);
+    // DVR and MIP over the whole data range; the opacity transparent up to the Otsu threshold
+    // (the background, which would otherwise fog the volume) and rising to opaque at the top.
+    const double range = info.valueMax - info.valueMin;
+    if (range > 0) {
+        v.dvr.window = v.mip.window = Window{info.valueMin, info.valueMax};
+        const double t0 = std::clamp((v.isovalue - info.valueMin) / range, 0.01, 0.99);
+        v.transfer.opacity = {{0.0, 0.0}, {t0, 0.0}, {1.0, 1.0}};
+    } else {
+        v.dvr.window = v.mip.window = Window{info.valueMin, info.valueMin + 1};
+    }
     v.width = width;
     v.height = height;
     return v;

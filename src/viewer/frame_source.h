@@ -99,7 +99,8 @@ Histogram computeHistogram(const volume::BrickedVolume& vol, int bins = 256,
 // separates material from background on most scans.
 double otsuThreshold(const Histogram& h);
 // A camera that frames the whole volume from a three-quarter view, the isovalue from Otsu,
-// isosurface mode, no effects, width × height.
+// isosurface mode, no effects, width × height; DVR and MIP windows over the data range and a
+// grayscale transfer function whose opacity is 0 up to the Otsu threshold and rises to 1.
 ViewState defaultView(const DataInfo& info, const Histogram& h, uint32_t width, uint32_t height);
 // The limits a page's ViewState must respect for this data set and these frame-size limits.
 ViewLimits limitsFor(const DataInfo& info, uint32_t maxWidth, uint32_t maxHeight);

@@ -3,6 +3,8 @@
 #include <cmath>
 #include <cstring>
 
+#include "render/transfer_function.h"
+
 namespace vmdsm::viewer {
 
 namespace {
@@ -97,6 +99,18 @@ std::string errorMessage(std::string_view message, std::optional<uint64_t> seq) 
     return j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
 }
 
+nlohmann::json colormapsJson() {
+    nlohmann::json maps = nlohmann::json::array();
+    for (const std::string& name : render::TransferFunction::presetNames()) {
+        auto tf = render::TransferFunction::preset(name, "colormap");
+        if (!tf) continue;
+        nlohmann::json pts = nlohmann::json::array();
+        for (const render::TfPoint& p : tf->points()) pts.push_back({p.x, p.color.x, p.color.y, p.color.z});
+        maps.push_back({{"name", name}, {"points", pts}});
+    }
+    return maps;
+}
+
 std::string helloMessage(const DataInfo& info, const Histogram& h, const ViewState& defaults,
                          const ViewLimits& limits, std::string_view source) {
     nlohmann::json j{
@@ -113,12 +127,16 @@ std::string helloMessage(const DataInfo& info, const Histogram& h, const ViewSta
           {"timesteps", info.timesteps}}},
         {"histogram", {{"min", h.min}, {"max", h.max}, {"counts", h.counts}}},
         {"view", toJson(defaults)},
+        {"colormaps", colormapsJson()},
         {"limits",
          {{"maxWidth", limits.maxWidth},
           {"maxHeight", limits.maxHeight},
           {"maxMessageBytes", kMaxMessageBytes},
           {"minFovy", kMinFovY},
-          {"maxFovy", kMaxFovY}}},
+          {"maxFovy", kMaxFovY},
+          {"maxTfPoints", kMaxTfPoints},
+          {"minDvrStep", kMinDvrStep},
+          {"maxDvrStep", kMaxDvrStep}}},
     };
     return j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
 }

@@ -11,7 +11,8 @@
 //
 // Server → page:
 //   text   {"type": "hello", ...}    once, after the connection opens: data set, histogram,
-//                                     default view, limits, source description
+//                                     default view, the renderer's colour maps, limits, source
+//                                     description
 //   binary frame packet               [uint32 little-endian n][n bytes of JSON header][image]
 //                                     header {"type": "frame"|"snapshot", "seq", "frame", ...}
 //   text   {"type": "stats", ...}    after every frame
@@ -71,6 +72,9 @@ std::variant<ClientMessage, ProtocolError> parsePageMessage(bool text, std::stri
 int jsonNestingDepth(std::string_view text);
 
 std::string errorMessage(std::string_view message, std::optional<uint64_t> seq);
+// The renderer's colour maps (render::TransferFunction::presetNames) as the page draws them:
+// [{"name": "viridis", "points": [[x, r, g, b], ...]}, ...]. The page keeps no copy of its own.
+nlohmann::json colormapsJson();
 std::string helloMessage(const DataInfo& info, const Histogram& h, const ViewState& defaults,
                          const ViewLimits& limits, std::string_view source);
 

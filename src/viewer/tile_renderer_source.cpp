@@ -76,6 +76,19 @@ Result<std::optional<Frame>> renderWith(const volume::BrickedVolume& vol, const 
 
 }  // namespace
 
+std::optional<std::shared_ptr<const render::TransferFunction>> transferOf(const TransferState& t) {
+    auto tf = render::TransferFunction::preset(t.colormap, "transfer_function.colormap");
+    if (!tf) return std::nullopt;
+    for (size_t i = 0; i < t.opacity.size(); ++i) {
+        const auto& [x, a] = t.opacity[i];
+        if (!(x >= 0 && x <= 1 && a >= 0 && a <= 1) || (i > 0 && !(x > t.opacity[i - 1].first)))
+            return std::nullopt;
+    }
+    if (t.opacity.size() < 2 || t.opacity.front().first != 0 || t.opacity.back().first != 1)
+        return std::nullopt;
+    return std::make_shared<const render::TransferFunction>(tf->withOpacityCurve(t.opacity));
+}
+
 render::FrameSpec TileRendererSource::fromView(const ViewState& v) {
     render::FrameSpec s;
     s.camera.projection = render::Projection::kPerspective;
@@ -85,7 +98,11 @@ render::FrameSpec TileRendererSource::fromView(const ViewState& v) {
     s.camera.fovDeg = v.camera.fovY;
     s.width = int(v.scaledWidth());
     s.height = int(v.scaledHeight());
-    s.mode = v.mode == RenderMode::kMip ? render::Mode::kMip : render::Mode::kIsosurface;
+    switch (v.mode) {
+        case RenderMode::kIsosurface: s.mode = render::Mode::kIsosurface; break;
+        case RenderMode::kMip: s.mode = render::Mode::kMip; break;
+        case RenderMode::kDvr: s.mode = render::Mode::kDvr; break;
+    }
     s.surfaces = {render::Surface{v.isovalue, render::Vec3(0.90, 0.68, 0.44)}};
     // A key light from above-left behind the camera (a headlight would hide every shadow) and a
     // weak one from below-right, so that the side away from the key light still shows its shape.
@@ -103,12 +120,26 @@ render::FrameSpec TileRendererSource::fromView(const ViewState& v) {
     s.lights = {key, fill};
     s.ambient = 0.14;
     s.diffuse = 0.86;
-    // The effect toggles stay in the view state while the page shows a MIP (so the way back to
-    // the isosurface finds them as they were), but a MIP takes none of them.
+    // The effect toggles stay in the view state while the page shows a MIP or DVR (so the way
+    // back to the isosurface finds them as they were), but those modes take none of them.
     s.effects = render::effect::kNone;
     if (s.mode == render::Mode::kIsosurface) s.effects |= toEffectMask(v.effects);
     s.background = render::Vec3(0.035, 0.04, 0.052);
     s.mip.color = render::Vec3(1.0, 0.93, 0.82);
+    // One transfer function for both, as in a scene file; parseViewState checked the colour map
+    // and the curve, so neither can fail here (a view built in C++ that breaks the rules keeps
+    // the renderer's defaults and FrameContext::create names what is wrong, if anything).
+    if (auto tf = transferOf(v.transfer)) {
+        s.mip.transfer = *tf;
+        s.dvr.transfer = *tf;
+    }
+    s.mip.lo = v.mip.window.lo;
+    s.mip.hi = v.mip.window.hi;
+    s.dvr.lo = v.dvr.window.lo;
+    s.dvr.hi = v.dvr.window.hi;
+    s.dvr.step = v.dvr.step;
+    s.dvr.preintegrated = v.dvr.preintegrated;
+    s.dvr.shading = v.dvr.shading;
     switch (v.diagnostic) {
         case DiagnosticView::kOff: s.view = render::View::kShaded; break;
         case DiagnosticView::kTiles: s.view = render::View::kTiles; break;

@@ -5,7 +5,8 @@
 // A ViewState becomes a render::FrameSpec (fromView): the camera as given, one surface at the
 // isovalue, a key light above and to the left of the camera (so shadows fall visibly), the effects
 // the page switched on (render::effect bits; the renderer is specialised for that set, so
-// disabled effects cost nothing), the diagnostic view, MIP as its own mode. Each frame runs on a
+// disabled effects cost nothing), the diagnostic view, MIP and DVR as modes of their own (their
+// windows, the DVR step, method and shading, and one transfer function for both). Each frame runs on a
 // render::RenderThreadPool owned by the source; each pool thread makes its own TileRenderer and
 // pulls tiles from a shared counter, reading `cancel` before every tile, so a cancelled frame
 // stops after the tiles in flight. Pixels are the renderer's display values, as `vmdsm render`
@@ -27,6 +28,10 @@
 #include "volume/bricked_volume.h"
 
 namespace vmdsm::viewer {
+
+// The renderer's transfer function for the page's (its colour map with the page's opacity
+// curve); nullopt for one that breaks the rules of parseTransfer.
+std::optional<std::shared_ptr<const render::TransferFunction>> transferOf(const TransferState& t);
 
 class TileRendererSource final : public FrameSource {
 public:

@@ -2,6 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+
+#include "render/transfer_function.h"
 
 namespace vmdsm::viewer {
 
@@ -11,6 +14,13 @@ double dot(const Vec3& a, const Vec3& b) { return a[0] * b[0] + a[1] * b[1] + a[
 Vec3 sub(const Vec3& a, const Vec3& b) { return {a[0] - b[0], a[1] - b[1], a[2] - b[2]}; }
 Vec3 cross(const Vec3& a, const Vec3& b) {
     return {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]};
+}
+
+// Numbers in messages as people write them (1.5, 1e+09), not std::to_string's 1.500000.
+std::string num(double v) {
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%g", v);
+    return buf;
 }
 
 // A JSON number as a finite double, naming `field` on failure.
@@ -56,7 +66,74 @@ const nlohmann::json* field(const nlohmann::json& j, const char* name) {
     return it == j.end() ? nullptr : &*it;
 }
 
+// A value window [lo, hi]: finite, lo < hi by at least a millionth of the data range (a narrower
+// one would scale values by an unbounded factor), each end within a data range of the data.
+Result<Window> parseWindow(const nlohmann::json& j, const std::string& field, const ViewLimits& limits) {
+    if (!j.is_array() || j.size() != 2) return fail(field, ": expected [lo, hi]");
+    auto lo = number(j[0], field + "[0]");
+    if (!lo) return lo.error();
+    auto hi = number(j[1], field + "[1]");
+    if (!hi) return hi.error();
+    const double range = limits.valueMax - limits.valueMin;
+    const double span = range > 0 ? range : 1.0;
+    for (double v : {*lo, *hi})
+        if (v < limits.valueMin - span || v > limits.valueMax + span)
+            return fail(field, ": ", num(v), " is outside [", num(limits.valueMin - span), ", ",
+                        num(limits.valueMax + span), "] (the data range widened by its width)");
+    if (!(*hi - *lo >= span * 1e-6))
+        return fail(field, ": [", num(*lo), ", ", num(*hi), "] must have lo < hi (by at least ",
+                    num(span * 1e-6), ")");
+    return Window{*lo, *hi};
+}
+
 }  // namespace
+
+std::vector<std::pair<double, double>> opacityRamp() {
+    std::vector<std::pair<double, double>> r;
+    r.emplace_back(0.0, 0.0);
+    r.emplace_back(1.0, 1.0);
+    return r;
+}
+
+Result<TransferState> parseTransfer(const nlohmann::json& j) {
+    if (!j.is_object()) return fail("transfer_function: expected an object");
+    VMDSM_TRY(onlyKnownKeys(j, {"colormap", "opacity"}, {}, "transfer_function"));
+    for (const char* name : {"colormap", "opacity"})
+        if (!field(j, name)) return fail("transfer_function.", name, ": missing");
+    TransferState t;
+    auto cm = string(j["colormap"], "transfer_function.colormap");
+    if (!cm) return cm.error();
+    const auto names = render::TransferFunction::presetNames();
+    if (std::find(names.begin(), names.end(), *cm) == names.end()) {
+        std::string known;
+        for (const std::string& n : names) known += (known.empty() ? "" : ", ") + n;
+        const std::string shown = cm->size() > 40 ? cm->substr(0, 40) + "..." : *cm;
+        return fail("transfer_function.colormap: unknown colour map \"", shown, "\" (known: ", known, ")");
+    }
+    t.colormap = *cm;
+    const nlohmann::json& a = j["opacity"];
+    if (!a.is_array()) return fail("transfer_function.opacity: expected a list of [x, opacity]");
+    if (a.size() < 2 || a.size() > kMaxTfPoints)
+        return fail("transfer_function.opacity: ", a.size(), " points, expected 2 to ", kMaxTfPoints);
+    t.opacity.clear();
+    for (size_t i = 0; i < a.size(); ++i) {
+        const std::string at = "transfer_function.opacity[" + std::to_string(i) + "]";
+        if (!a[i].is_array() || a[i].size() != 2) return fail(at, ": expected [x, opacity]");
+        auto x = number(a[i][0], at + "[0]");
+        if (!x) return x.error();
+        auto o = number(a[i][1], at + "[1]");
+        if (!o) return o.error();
+        if (*x < 0 || *x > 1) return fail(at, ": position ", num(*x), " is outside [0, 1]");
+        if (*o < 0 || *o > 1) return fail(at, ": opacity ", num(*o), " is outside [0, 1]");
+        if (i > 0 && !(*x > t.opacity.back().first))
+            return fail(at, ": positions must increase (", num(t.opacity.back().first), " then ",
+                        num(*x), ")");
+        t.opacity.emplace_back(*x, *o);
+    }
+    if (t.opacity.front().first != 0 || t.opacity.back().first != 1)
+        return fail("transfer_function.opacity: the first point must be at 0 and the last at 1");
+    return t;
+}
 
 uint32_t ViewState::scaledWidth() const {
     return std::max<uint32_t>(1, uint32_t(std::lround(double(width) * scale)));
@@ -70,7 +147,14 @@ bool ViewState::samePicture(const ViewState& o) const {
     return a == b;
 }
 
-std::string_view modeName(RenderMode m) { return m == RenderMode::kMip ? "mip" : "iso"; }
+std::string_view modeName(RenderMode m) {
+    switch (m) {
+        case RenderMode::kIsosurface: return "iso";
+        case RenderMode::kMip: return "mip";
+        case RenderMode::kDvr: return "dvr";
+    }
+    return "iso";
+}
 
 std::string_view diagnosticName(DiagnosticView d) {
     switch (d) {
@@ -97,12 +181,25 @@ render::Effects toEffectMask(const Effects& e) {
 
 nlohmann::json toJson(const Camera& c) { return render::cameraToJson(toCameraSpec(c)); }
 nlohmann::json toJson(const Effects& e) { return render::effectsToJson(toEffectMask(e)); }
+nlohmann::json toJson(const TransferState& t) {
+    nlohmann::json pts = nlohmann::json::array();
+    for (const auto& [x, a] : t.opacity) pts.push_back({x, a});
+    return {{"colormap", t.colormap}, {"opacity", pts}};
+}
+
 nlohmann::json toJson(const ViewState& v) {
     return {{"camera", toJson(v.camera)},
             {"isovalue", v.isovalue},
             {"timestep", v.timestep},
             {"mode", modeName(v.mode)},
             {"effects", toJson(v.effects)},
+            {"transfer_function", toJson(v.transfer)},
+            {"dvr",
+             {{"window", {v.dvr.window.lo, v.dvr.window.hi}},
+              {"step", v.dvr.step},
+              {"method", v.dvr.preintegrated ? "preintegrated" : "sampled"},
+              {"shading", v.dvr.shading}}},
+            {"mip", {{"window", {v.mip.window.lo, v.mip.window.hi}}}},
             {"diagnostic", diagnosticName(v.diagnostic)},
             {"width", v.width},
             {"height", v.height}};
@@ -155,12 +252,12 @@ Result<ViewState> parseViewState(const nlohmann::json& j, const ViewLimits& limi
                                  std::initializer_list<std::string_view> allowedExtra) {
     if (!j.is_object()) return fail("expected a JSON object");
     VMDSM_TRY(onlyKnownKeys(j,
-                            {"camera", "isovalue", "timestep", "mode", "effects", "diagnostic",
-                             "width", "height"},
+                            {"camera", "isovalue", "timestep", "mode", "effects",
+                             "transfer_function", "dvr", "mip", "diagnostic", "width", "height"},
                             allowedExtra, ""));
     ViewState v;
-    for (const char* name :
-         {"camera", "isovalue", "timestep", "mode", "effects", "diagnostic", "width", "height"})
+    for (const char* name : {"camera", "isovalue", "timestep", "mode", "effects",
+                             "transfer_function", "dvr", "mip", "diagnostic", "width", "height"})
         if (!field(j, name)) return fail(name, ": missing");
 
     auto cam = parseCamera(j["camera"], limits);
@@ -184,13 +281,48 @@ Result<ViewState> parseViewState(const nlohmann::json& j, const ViewLimits& limi
     if (!mode) return mode.error();
     if (*mode == "iso") v.mode = RenderMode::kIsosurface;
     else if (*mode == "mip") v.mode = RenderMode::kMip;
-    else return fail("mode: expected \"iso\" or \"mip\"");
+    else if (*mode == "dvr") v.mode = RenderMode::kDvr;
+    else return fail("mode: expected \"iso\", \"mip\" or \"dvr\"");
 
     auto fx = render::readEffects(j["effects"], "effects", /*requireAll=*/true);
     if (!fx) return fx.error();
     v.effects.shadows = (*fx & render::effect::kShadows) != 0;
     v.effects.highlights = (*fx & render::effect::kPhong) != 0;
     v.effects.depthCue = (*fx & render::effect::kDepthCue) != 0;
+
+    auto tf = parseTransfer(j["transfer_function"]);
+    if (!tf) return tf.error();
+    v.transfer = std::move(*tf);
+
+    const nlohmann::json& d = j["dvr"];
+    if (!d.is_object()) return fail("dvr: expected an object");
+    VMDSM_TRY(onlyKnownKeys(d, {"window", "step", "method", "shading"}, {}, "dvr"));
+    for (const char* name : {"window", "step", "method", "shading"})
+        if (!field(d, name)) return fail("dvr.", name, ": missing");
+    auto dw = parseWindow(d["window"], "dvr.window", limits);
+    if (!dw) return dw.error();
+    v.dvr.window = *dw;
+    auto step = number(d["step"], "dvr.step");
+    if (!step) return step.error();
+    if (*step < kMinDvrStep || *step > kMaxDvrStep)
+        return fail("dvr.step: ", num(*step), " voxels is outside [", num(kMinDvrStep), ", ",
+                    num(kMaxDvrStep), "]");
+    v.dvr.step = *step;
+    auto method = string(d["method"], "dvr.method");
+    if (!method) return method.error();
+    if (*method == "sampled") v.dvr.preintegrated = false;
+    else if (*method == "preintegrated") v.dvr.preintegrated = true;
+    else return fail("dvr.method: expected \"sampled\" or \"preintegrated\"");
+    if (!d["shading"].is_boolean()) return fail("dvr.shading: expected true or false");
+    v.dvr.shading = d["shading"].get<bool>();
+
+    const nlohmann::json& m = j["mip"];
+    if (!m.is_object()) return fail("mip: expected an object");
+    VMDSM_TRY(onlyKnownKeys(m, {"window"}, {}, "mip"));
+    if (!field(m, "window")) return fail("mip.window: missing");
+    auto mw = parseWindow(m["window"], "mip.window", limits);
+    if (!mw) return mw.error();
+    v.mip.window = *mw;
 
     auto diag = string(j["diagnostic"], "diagnostic");
     if (!diag) return diag.error();

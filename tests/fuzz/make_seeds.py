@@ -96,15 +96,29 @@ def ws_frame(payload, opcode=1, fin=True, mask=b"\x11\x22\x33\x44"):
 view = (b'{"type":"view","seq":3,"interacting":false,"camera":{"eye":[100,-60,90],'
         b'"target":[31.5,31.5,31.5],"up":[0,0,1],"fovy":35},"isovalue":90,"timestep":0,'
         b'"mode":"iso","effects":{"phong":true,"shadows":false,"depth_cue":false},'
-        b'"diagnostic":"off","width":640,"height":480}')
+        b'"transfer_function":{"colormap":"grayscale","opacity":[[0,0],[0.3,0],[1,1]]},'
+        b'"dvr":{"window":[0,255],"step":0.5,"method":"sampled","shading":false},'
+        b'"mip":{"window":[0,255]},"diagnostic":"off","width":640,"height":480}')
 mip = (b'{"type":"view","seq":7,"interacting":true,"camera":{"eye":[100,50,20],"target":[32,32,32],'
        b'"up":[0,0,1],"fovy":35},"isovalue":128.5,"timestep":0,"mode":"mip","effects":'
-       b'{"shadows":true,"highlights":false,"depthCue":true},"diagnostic":"bricks","width":64,'
-       b'"height":48}')
+       b'{"shadows":true,"highlights":false,"depthCue":true},'
+       b'"transfer_function":{"colormap":"hot","opacity":[[0,0],[1,1]]},'
+       b'"dvr":{"window":[0,255],"step":0.5,"method":"sampled","shading":false},'
+       b'"mip":{"window":[20,200]},"diagnostic":"bricks","width":64,"height":48}')
+# DVR with an edited transfer function, then the same with a point out of order and one opacity
+# outside [0, 1] (refused with the field's name).
+dvr = (b'{"type":"view","seq":9,"interacting":true,"camera":{"eye":[100,50,20],"target":[32,32,32],'
+       b'"up":[0,0,1],"fovy":35},"isovalue":60,"timestep":0,"mode":"dvr","effects":'
+       b'{"shadows":false,"phong":false,"depth_cue":false},'
+       b'"transfer_function":{"colormap":"viridis","opacity":[[0,0],[0.25,0.1],[0.5,0.8],[1,0.2]]},'
+       b'"dvr":{"window":[10,240],"step":1.5,"method":"preintegrated","shading":true},'
+       b'"mip":{"window":[0,255]},"diagnostic":"off","width":64,"height":48}')
 write("viewer_ws", "view_and_snapshot", ws_frame(view) + ws_frame(b'{"type":"snapshot","seq":4}'))
 write("viewer_ws", "fragmented_view", ws_frame(view[:50], fin=False) +
       ws_frame(view[50:], opcode=0) + ws_frame(b"", opcode=8))
 write("viewer_ws", "ping_binary_close", ws_frame(b"ping!", opcode=9) +
       ws_frame(b"\x00\x01\x02", opcode=2) + ws_frame(b"\x03\xe8bye", opcode=8))
 write("viewer_ws", "mip_old_names", ws_frame(mip, mask=b"\x00\x00\x00\x00"))
+write("viewer_ws", "dvr_transfer_function", ws_frame(dvr) +
+      ws_frame(dvr.replace(b"[0.5,0.8]", b"[0.2,0.8]")) + ws_frame(dvr.replace(b"[1,0.2]", b"[1,1.2]")))
 write("viewer_ws", "bad_json", ws_frame(b'{"type":"view","seq":1,') + ws_frame(b"[[[[[[[[[[1]]]]]]]]]]"))

@@ -24,6 +24,7 @@
 
 #include "cluster/cluster_run.h"
 #include "cluster/protocol.h"
+#include "cluster/worker.h"
 #include "viewer/cluster_source.h"
 #include "viewer/tile_renderer_source.h"
 
@@ -209,8 +210,22 @@ TEST_F(ClusterSourceTest, FramesEqualTheSingleNodeRenderer) {
     c.scale = 0.5;  // a reduced-resolution preview
     ViewState d = a;
     d.diagnostic = DiagnosticView::kBricks;
+    // DVR and a coloured MIP: the transfer function, windows and DVR settings travel in the look.
+    ViewState e = a;
+    e.mode = RenderMode::kDvr;
+    e.transfer.colormap = "viridis";
+    e.transfer.opacity = {{0.0, 0.0}, {0.35, 0.0}, {0.6, 0.7}, {1.0, 0.3}};
+    ViewState f = e;
+    f.dvr.preintegrated = true;
+    f.dvr.shading = true;
+    f.dvr.step = 1.5;
+    f.dvr.window = {single_->info().valueMin + 10, single_->info().valueMax - 20};
+    ViewState g = a;
+    g.mode = RenderMode::kMip;
+    g.transfer.colormap = "hot";
+    g.mip.window = {single_->info().valueMin + 5, single_->info().valueMax * 0.7};
     int n = 0;
-    for (const ViewState& v : {a, b, c, d}) {
+    for (const ViewState& v : {a, b, c, d, e, f, g}) {
         SCOPED_TRACE("view " + std::to_string(n++));
         const Frame ref = render(*single_, v);
         const Frame got = render(*source_, v);
@@ -370,6 +385,72 @@ TEST(ClusterSourceUnit, FrameLookTravelsAndIsValidated) {
     EXPECT_FALSE(cluster::decodeFrame(cluster::encodeFrame(bad)).ok());
     bad = p;
     bad.look->lights.resize(cluster::kMaxFrameLights + 1);
+    EXPECT_FALSE(cluster::decodeFrame(cluster::encodeFrame(bad)).ok());
+}
+
+TEST(ClusterSourceUnit, DvrLookTravelsAndBadTransferFunctionsAreRefused) {
+    ViewState v;
+    v.camera.eye = {40, -50, 30};
+    v.camera.target = {24, 24, 24};
+    v.camera.up = {0, 0, 1};
+    v.mode = RenderMode::kDvr;
+    v.transfer.colormap = "cool-warm";
+    v.transfer.opacity = {{0.0, 0.0}, {0.25, 0.5}, {1.0, 0.125}};
+    v.dvr = {{3, 200}, 1.25, true, true};
+    v.mip.window = {7, 99};
+    const cluster::FrameJob j = ClusterFrameSource::jobFor(v);
+    cluster::FrameParams p;
+    p.frame = 3;
+    p.camera = j.frame.camera;
+    p.width = j.width;
+    p.height = j.height;
+    p.look = j.look;
+    auto back = cluster::decodeFrame(cluster::encodeFrame(p));
+    ASSERT_TRUE(back.ok()) << back.message();
+    const cluster::FrameLook& l = *back->look;
+    EXPECT_EQ(l.mode, uint8_t(render::Mode::kDvr));
+    EXPECT_EQ(l.dvrLo, 3);
+    EXPECT_EQ(l.dvrHi, 200);
+    EXPECT_EQ(l.dvrStep, 1.25);
+    EXPECT_TRUE(l.dvrShading);
+    EXPECT_TRUE(l.dvrPreintegrated);
+    EXPECT_EQ(l.mipLo, 7);
+    EXPECT_EQ(l.mipHi, 99);
+    ASSERT_TRUE(l.transfer);
+    EXPECT_EQ(l.transfer->opacityCurve(), v.transfer.opacity);
+    ASSERT_EQ(l.transfer->points().size(), j.look->transfer->points().size());
+    for (double t : {0.0, 0.1, 0.5, 0.9, 1.0}) {
+        EXPECT_EQ(l.transfer->color(t), j.look->transfer->color(t));
+        EXPECT_EQ(l.transfer->opacity(t), j.look->transfer->opacity(t));
+    }
+    // The worker's frame: the look's settings over the run's base.
+    const render::FrameSpec s = cluster::frameSpecFor(render::FrameSpec{}, *back);
+    EXPECT_EQ(s.mode, render::Mode::kDvr);
+    EXPECT_EQ(s.dvr.lo, 3);
+    EXPECT_EQ(s.dvr.step, 1.25);
+    EXPECT_TRUE(s.dvr.preintegrated);
+    EXPECT_EQ(s.mip.hi, 99);
+    EXPECT_EQ(s.dvr.transfer, s.mip.transfer);
+    // Every truncation refused.
+    const auto body = cluster::encodeFrame(p);
+    for (size_t n = 0; n < body.size(); ++n)
+        EXPECT_FALSE(cluster::decodeFrame(std::span(body.data(), n)).ok()) << n << " bytes";
+    // An opacity curve out of order or outside [0, 1], and a non-finite window.
+    auto withCurve = [&](std::vector<std::pair<double, double>> curve) {
+        cluster::FrameParams q = p;
+        q.look->transfer = std::make_shared<const render::TransferFunction>(
+            p.look->transfer->withOpacityCurve(std::move(curve)));
+        return cluster::decodeFrame(cluster::encodeFrame(q));
+    };
+    EXPECT_FALSE(withCurve({{0.0, 0.0}, {0.6, 0.5}, {0.5, 0.5}, {1.0, 1.0}}).ok());
+    EXPECT_FALSE(withCurve({{0.0, 0.0}, {0.5, 1.5}, {1.0, 1.0}}).ok());
+    EXPECT_FALSE(withCurve({{0.0, 0.0}, {0.5, 0.5}}).ok());  // does not end at 1
+    EXPECT_TRUE(withCurve({{0.0, 0.0}, {0.5, 0.5}, {1.0, 1.0}}).ok());
+    cluster::FrameParams bad = p;
+    bad.look->dvrHi = std::numeric_limits<double>::quiet_NaN();
+    EXPECT_FALSE(cluster::decodeFrame(cluster::encodeFrame(bad)).ok());
+    bad = p;
+    bad.look->mode = uint8_t(render::Mode::kDvr) + 1;
     EXPECT_FALSE(cluster::decodeFrame(cluster::encodeFrame(bad)).ok());
 }
 

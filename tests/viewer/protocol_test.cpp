@@ -2,6 +2,7 @@
 
 #include <cmath>
 
+#include "render/transfer_function.h"
 #include "viewer/protocol.h"
 
 namespace vmdsm::viewer {
@@ -24,6 +25,9 @@ nlohmann::json validView() {
         "camera": {"eye": [100, 50, 20], "target": [32, 32, 32], "up": [0, 0, 1], "fovy": 35},
         "isovalue": 128.5, "timestep": 2, "mode": "mip",
         "effects": {"shadows": true, "highlights": false, "depthCue": true},
+        "transfer_function": {"colormap": "viridis", "opacity": [[0, 0], [0.4, 0.1], [1, 0.8]]},
+        "dvr": {"window": [10, 200], "step": 0.75, "method": "preintegrated", "shading": true},
+        "mip": {"window": [20, 250]},
         "diagnostic": "bricks", "width": 640, "height": 480})");
 }
 
@@ -106,8 +110,8 @@ TEST(Protocol, RejectsOversizedAndDeeplyNestedInput) {
 }
 
 TEST(Protocol, NamesTheFieldOfAMissingOrUnknownField) {
-    for (const char* f : {"camera", "isovalue", "timestep", "mode", "effects", "diagnostic", "width", "height",
-                          "interacting"}) {
+    for (const char* f : {"camera", "isovalue", "timestep", "mode", "effects", "transfer_function",
+                          "dvr", "mip", "diagnostic", "width", "height", "interacting"}) {
         auto j = validView();
         j.erase(f);
         EXPECT_NE(errorOf(j).find(f), std::string::npos) << f << ": " << errorOf(j);
@@ -131,11 +135,18 @@ TEST(Protocol, NamesTheFieldOfAMissingOrUnknownField) {
 
 TEST(Protocol, RejectsNonFiniteAndWronglyTypedCameraValues) {
     // JSON has no NaN or Infinity; an overflowing literal is the way to smuggle one in.
-    EXPECT_NE(errorOf(R"({"type":"view","seq":1,"interacting":false,"camera":{"eye":[1e999,0,0],)"
-                      R"("target":[0,0,0],"up":[0,0,1],"fovy":35},"isovalue":1,"timestep":0,"mode":"iso",)"
-                      R"("effects":{"shadows":false,"highlights":false,"depthCue":false},"diagnostic":"off",)"
-                      R"("width":10,"height":10})"),
-              "");
+    const std::string overflow =
+        R"({"type":"view","seq":1,"interacting":false,"camera":{"eye":[1e999,0,0],)"
+        R"("target":[0,0,0],"up":[0,0,1],"fovy":35},"isovalue":1,"timestep":0,"mode":"iso",)"
+        R"("effects":{"shadows":false,"highlights":false,"depthCue":false},)"
+        R"("transfer_function":{"colormap":"grayscale","opacity":[[0,0],[1,1]]},)"
+        R"("dvr":{"window":[0,255],"step":0.5,"method":"sampled","shading":false},)"
+        R"("mip":{"window":[0,255]},"diagnostic":"off","width":10,"height":10})";
+    EXPECT_NE(errorOf(overflow), "");
+    // The same message with a finite eye is accepted: the refusal above is the overflow's.
+    std::string finite = overflow;
+    finite.replace(finite.find("1e999"), 5, "100");
+    EXPECT_EQ(errorOf(finite), "");
     EXPECT_NE(errorOf(R"({"type":"view","seq":1,"camera":{"eye":[NaN,0,0]}})"), "");
     for (auto bad : {nlohmann::json("1"), nlohmann::json(nullptr), nlohmann::json::array({1, 2}),
                      nlohmann::json::array({1, 2, 3, 4}), nlohmann::json::array({1, "2", 3}),
@@ -210,6 +221,111 @@ TEST(Protocol, RejectsUnknownEnumValues) {
     j = validView();
     j["interacting"] = "yes";
     EXPECT_NE(errorOf(j).find("interacting"), std::string::npos);
+}
+
+TEST(Protocol, ParsesTheTransferFunctionDvrAndMipSettings) {
+    auto j = validView();
+    j["mode"] = "dvr";
+    auto r = parseClientMessage(j.dump(), limits());
+    ASSERT_TRUE(std::holds_alternative<ClientMessage>(r)) << std::get<ProtocolError>(r).message;
+    const ViewState v = std::get<ViewRequest>(std::get<ClientMessage>(r)).view;
+    EXPECT_EQ(v.mode, RenderMode::kDvr);
+    EXPECT_EQ(v.transfer.colormap, "viridis");
+    ASSERT_EQ(v.transfer.opacity.size(), 3u);
+    EXPECT_EQ(v.transfer.opacity[1], (std::pair<double, double>{0.4, 0.1}));
+    EXPECT_EQ(v.dvr.window, (Window{10, 200}));
+    EXPECT_EQ(v.dvr.step, 0.75);
+    EXPECT_TRUE(v.dvr.preintegrated);
+    EXPECT_TRUE(v.dvr.shading);
+    EXPECT_EQ(v.mip.window, (Window{20, 250}));
+    // And back: toJson writes what parseViewState reads.
+    nlohmann::json back = toJson(v);
+    EXPECT_EQ(back["dvr"]["method"], "preintegrated");
+    EXPECT_EQ(back["transfer_function"]["opacity"][2][1], 0.8);
+    // The most points the page may send are accepted.
+    j = validView();
+    j["transfer_function"]["opacity"] = nlohmann::json::array();
+    for (size_t i = 0; i < kMaxTfPoints; ++i)
+        j["transfer_function"]["opacity"].push_back({double(i) / double(kMaxTfPoints - 1), 0.5});
+    EXPECT_EQ(errorOf(j), "");
+}
+
+TEST(Protocol, RefusesBadTransferFunctionsAndWindowsNamingTheField) {
+    struct Case {
+        const char* path;   // JSON pointer to replace
+        const char* value;  // its new value (JSON)
+        const char* error;  // expected in the message
+    };
+    const Case cases[] = {
+        {"/transfer_function/colormap", R"("rainbow")", "transfer_function.colormap: unknown colour map \"rainbow\""},
+        {"/transfer_function/colormap", "3", "transfer_function.colormap: expected a string"},
+        {"/transfer_function/opacity", "[]", "transfer_function.opacity: 0 points, expected 2 to 64"},
+        {"/transfer_function/opacity", "[[0, 0]]", "transfer_function.opacity: 1 points"},
+        {"/transfer_function/opacity", R"([[0, 0], [0.5, 1.5], [1, 1]])",
+         "transfer_function.opacity[1]: opacity 1.5 is outside [0, 1]"},
+        {"/transfer_function/opacity", R"([[0, 0], [0.5, -0.1], [1, 1]])",
+         "transfer_function.opacity[1]: opacity -0.1 is outside [0, 1]"},
+        {"/transfer_function/opacity", R"([[0, 0], [0.6, 0], [0.5, 0], [1, 1]])",
+         "transfer_function.opacity[2]: positions must increase"},
+        {"/transfer_function/opacity", R"([[0, 0], [0.5, 0], [0.5, 1], [1, 1]])",
+         "transfer_function.opacity[2]: positions must increase"},
+        {"/transfer_function/opacity", R"([[0, 0], [1.5, 0]])", "transfer_function.opacity[1]: position 1.5"},
+        {"/transfer_function/opacity", R"([[0.1, 0], [1, 1]])", "first point must be at 0 and the last at 1"},
+        {"/transfer_function/opacity", R"([[0, 0], [0.5, "a"], [1, 1]])",
+         "transfer_function.opacity[1][1]: expected a number"},
+        {"/transfer_function/opacity", R"([[0, 0], [0.5], [1, 1]])", "transfer_function.opacity[1]: expected [x, opacity]"},
+        {"/transfer_function/opacity", R"([[0, 0], [null, 0], [1, 1]])",
+         "transfer_function.opacity[1][0]: expected a number"},
+        {"/transfer_function/gamma", "2", "transfer_function: unknown field \"gamma\""},
+        {"/dvr/window", "[200, 10]", "dvr.window: [200, 10] must have lo < hi"},
+        {"/dvr/window", "[10, 10]", "dvr.window: [10, 10] must have lo < hi"},
+        {"/dvr/window", R"([0, "255"])", "dvr.window[1]: expected a number"},
+        {"/dvr/window", "[0, 1e9]", "dvr.window: 1e+09 is outside"},
+        {"/dvr/window", "[0]", "dvr.window: expected [lo, hi]"},
+        {"/dvr/step", "0.01", "dvr.step: 0.01 voxels is outside [0.1, 4]"},
+        {"/dvr/step", "5", "dvr.step: 5 voxels is outside"},
+        {"/dvr/step", "\"fine\"", "dvr.step: expected a number"},
+        {"/dvr/method", "\"exact\"", "dvr.method: expected \"sampled\" or \"preintegrated\""},
+        {"/dvr/shading", "1", "dvr.shading: expected true or false"},
+        {"/dvr/early_termination", "0.5", "dvr: unknown field \"early_termination\""},
+        {"/mip/window", "[5, 1]", "mip.window: [5, 1] must have lo < hi"},
+        {"/mip/color", "[1, 1, 1]", "mip: unknown field \"color\""},
+    };
+    for (const Case& c : cases) {
+        auto j = validView();
+        j[nlohmann::json::json_pointer(c.path)] = nlohmann::json::parse(c.value);
+        EXPECT_NE(errorOf(j).find(c.error), std::string::npos) << c.path << " = " << c.value << ": " << errorOf(j);
+    }
+    // Too many points.
+    auto j = validView();
+    j["transfer_function"]["opacity"] = nlohmann::json::array();
+    for (size_t i = 0; i <= kMaxTfPoints; ++i)
+        j["transfer_function"]["opacity"].push_back({double(i) / double(kMaxTfPoints), 0.5});
+    EXPECT_NE(errorOf(j).find("transfer_function.opacity: 65 points, expected 2 to 64"), std::string::npos) << errorOf(j);
+    for (const char* f : {"window", "step", "method", "shading"}) {
+        j = validView();
+        j["dvr"].erase(f);
+        EXPECT_NE(errorOf(j).find(std::string("dvr.") + f + ": missing"), std::string::npos) << f;
+    }
+    j = validView();
+    j["transfer_function"].erase("opacity");
+    EXPECT_NE(errorOf(j).find("transfer_function.opacity: missing"), std::string::npos);
+}
+
+TEST(Protocol, HelloCarriesTheRenderersColourMaps) {
+    DataInfo info;
+    Histogram h;
+    auto j = nlohmann::json::parse(helloMessage(info, h, ViewState{}, limits(), "src"));
+    const auto names = render::TransferFunction::presetNames();
+    ASSERT_EQ(j["colormaps"].size(), names.size());
+    for (size_t i = 0; i < names.size(); ++i) {
+        EXPECT_EQ(j["colormaps"][i]["name"], names[i]);
+        EXPECT_GE(j["colormaps"][i]["points"].size(), 2u);
+        EXPECT_EQ(j["colormaps"][i]["points"][0].size(), 4u);
+    }
+    EXPECT_EQ(j["limits"]["maxTfPoints"], kMaxTfPoints);
+    EXPECT_EQ(j["view"]["mode"], "iso");
+    EXPECT_EQ(j["view"]["transfer_function"]["colormap"], "grayscale");
 }
 
 TEST(Protocol, ErrorRepliesAreValidJsonEvenForHostileInput) {

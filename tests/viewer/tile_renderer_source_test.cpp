@@ -116,6 +116,84 @@ TEST_F(TileRendererSourceTest, AMipIgnoresTheShadingEffectsTheViewStillHolds) {
     EXPECT_EQ(withEffects.stats.shadowRays, 0u);
 }
 
+TEST_F(TileRendererSourceTest, DvrRendersAndReactsToEverySetting) {
+    auto s = open();
+    ASSERT_TRUE(s);
+    ViewState dvr = view(*s);
+    dvr.mode = RenderMode::kDvr;
+    const render::FrameSpec spec = TileRendererSource::fromView(dvr);
+    EXPECT_EQ(spec.mode, render::Mode::kDvr);
+    ASSERT_TRUE(spec.dvr.transfer);
+    EXPECT_EQ(spec.dvr.transfer, spec.mip.transfer);  // one transfer function for both modes
+    EXPECT_EQ(spec.dvr.lo, s->info().valueMin);
+    EXPECT_EQ(spec.dvr.hi, s->info().valueMax);
+    // The page's opacity curve, and the colour map's colours.
+    EXPECT_DOUBLE_EQ(spec.dvr.transfer->opacity(1.0), 1.0);
+    EXPECT_DOUBLE_EQ(spec.dvr.transfer->opacity(0.0), 0.0);
+
+    const Frame base = render(*s, dvr);
+    const Frame iso = render(*s, view(*s));
+    ViewState mip = dvr;
+    mip.mode = RenderMode::kMip;
+    EXPECT_GT(meanAbsDiff(base, iso), 0.05);
+    EXPECT_GT(meanAbsDiff(base, render(*s, mip)), 0.05);
+    // Not blank: the torus is there.
+    ViewState empty = dvr;
+    empty.transfer.opacity = {{0.0, 0.0}, {1.0, 0.0}};
+    EXPECT_GT(meanAbsDiff(base, render(*s, empty)), 0.5);
+
+    ViewState colormap = dvr;
+    colormap.transfer.colormap = "viridis";
+    ViewState curve = dvr;
+    curve.transfer.opacity = {{0.0, 0.0}, {0.3, 0.0}, {0.5, 0.9}, {0.7, 0.0}, {1.0, 0.0}};
+    ViewState window = dvr;
+    window.dvr.window = {s->info().valueMin, s->info().valueMin + 0.6 * (s->info().valueMax - s->info().valueMin)};
+    ViewState step = dvr;
+    step.dvr.step = 2.0;
+    ViewState method = dvr;
+    method.dvr.preintegrated = true;
+    ViewState shading = dvr;
+    shading.dvr.shading = true;
+    for (const ViewState* w : {&colormap, &curve, &window, &step, &method, &shading})
+        EXPECT_GT(meanAbsDiff(base, render(*s, *w)), 0.02) << toJson(*w).dump();
+    const render::FrameSpec ps = TileRendererSource::fromView(method);
+    EXPECT_TRUE(ps.dvr.preintegrated);
+    EXPECT_EQ(TileRendererSource::fromView(shading).allEffects(),
+              render::effect::kDvr | render::effect::kGradientShading);
+    EXPECT_EQ(TileRendererSource::fromView(step).dvr.step, 2.0);
+}
+
+TEST_F(TileRendererSourceTest, MipTakesTheTransferFunctionAndItsOwnWindow) {
+    auto s = open();
+    ASSERT_TRUE(s);
+    ViewState mip = view(*s);
+    mip.mode = RenderMode::kMip;
+    const Frame base = render(*s, mip);
+    ViewState colormap = mip;
+    colormap.transfer.colormap = "hot";
+    ViewState window = mip;
+    window.mip.window = {s->info().valueMin, s->info().valueMin + 0.5 * (s->info().valueMax - s->info().valueMin)};
+    ViewState dvrWindow = mip;  // the DVR window is not the MIP's
+    dvrWindow.dvr.window = window.mip.window;
+    EXPECT_GT(meanAbsDiff(base, render(*s, colormap)), 0.05);
+    EXPECT_GT(meanAbsDiff(base, render(*s, window)), 0.05);
+    EXPECT_EQ(base.rgb, render(*s, dvrWindow).rgb);
+    EXPECT_EQ(TileRendererSource::fromView(window).mip.hi, window.mip.window.hi);
+}
+
+TEST_F(TileRendererSourceTest, DvrIgnoresTheSurfaceEffectsTheViewStillHolds) {
+    auto s = open();
+    ASSERT_TRUE(s);
+    ViewState dvr = view(*s);
+    dvr.mode = RenderMode::kDvr;
+    ViewState withEffects = dvr;
+    withEffects.effects = {true, true, true};
+    EXPECT_EQ(TileRendererSource::fromView(withEffects).effects, render::effect::kNone);
+    const Frame plain = render(*s, dvr), fx = render(*s, withEffects);
+    EXPECT_EQ(plain.rgb, fx.rgb);
+    EXPECT_EQ(fx.stats.shadowRays, 0u);
+}
+
 TEST_F(TileRendererSourceTest, SameImageForAnyThreadCount) {
     auto one = open(1), three = open(3);
     ASSERT_TRUE(one && three);

@@ -14,6 +14,8 @@
   const len = (a) => Math.sqrt(dot(a, a));
   const norm = (a) => { const l = len(a); return l > 0 ? mul(a, 1 / l) : [0, 0, 1]; };
   // Rodrigues' rotation of v about unit axis k by angle a.
+  const clone = (o) => JSON.parse(JSON.stringify(o));
+  const clamp = (v, lo, hi) => Math.min(hi, Math.max(lo, v));
   const rotate = (v, k, a) => {
     const c = Math.cos(a), s = Math.sin(a);
     return add(add(mul(v, c), mul(cross(k, v), s)), mul(k, dot(k, v) * (1 - c)));
@@ -26,7 +28,7 @@
     raf: 0, pendingInteracting: false,
     framesShown: 0, lastDrawnFrame: 0, lastFrame: null, shownTimes: [], bytesWindow: [],
     lastStats: null, statsCount: 0, history: [], snapshotPending: false,
-    recording: null, frameLog: [],
+    recording: null, frameLog: [], errors: [],
   };
   // For tests and the curious: read-only view of what the page has seen.
   window.vmdsmViewer = {
@@ -41,6 +43,8 @@
     // frame with seq >= pictureSeq has been shown.
     get pictureSeq() { return S.pictureSeq; },
     get connected() { return S.connected; },
+    // Every error message the server sent on this page (the toast shows the last one).
+    get errors() { return S.errors.slice(); },
   };
 
   const canvas = $('view');
@@ -114,6 +118,7 @@
     if (m.type === 'hello') onHello(m);
     else if (m.type === 'stats') onStats(m);
     else if (m.type === 'error') {
+      S.errors.push(m.message);
       toast(m.message);
       if (m.seq !== null && m.seq !== undefined && S.snapshotPending) { S.snapshotPending = false; $('save').disabled = false; }
     }
@@ -173,6 +178,19 @@
     // A view kept across a reconnect must still fit this server's limits.
     S.view.isovalue = Math.min(d.valueMax, Math.max(d.valueMin, S.view.isovalue));
     S.view.timestep = Math.min(Math.max(0, d.timesteps - 1), S.view.timestep);
+    // The renderer's colour maps, sent by the server (the page keeps no list of its own).
+    S.colormaps = new Map((m.colormaps || []).map((c) => [c.name, c.points]));
+    const sel = $('tfMap');
+    sel.textContent = '';
+    for (const name of S.colormaps.keys()) {
+      const o = document.createElement('option');
+      o.value = name;
+      o.textContent = name;
+      sel.append(o);
+    }
+    if (!S.colormaps.has(S.view.transfer_function.colormap)) S.view.transfer_function = clone(m.view.transfer_function);
+    $('dvrStep').min = m.limits.minDvrStep;
+    $('dvrStep').max = m.limits.maxDvrStep;
     syncControls();
     drawHistogram();
     resize();
@@ -334,14 +352,12 @@
     if (handled) { e.preventDefault(); requestSend(false); }
   });
 
+  // The camera (and the timestep) of the initial view; everything else stays as it is.
   function resetView() {
     if (!S.home) return;
-    const keep = S.view;
-    S.view = JSON.parse(JSON.stringify(S.home));
-    S.view.isovalue = keep.isovalue;
-    S.view.mode = keep.mode;
-    S.view.effects = keep.effects;
-    S.view.diagnostic = keep.diagnostic;
+    S.view.camera = clone(S.home.camera);
+    S.view.timestep = S.home.timestep;
+    syncControls();
     requestSend(false);
   }
 
@@ -357,14 +373,29 @@
     $('fxShadows').checked = v.effects.shadows;
     $('fxHighlights').checked = v.effects.phong;
     $('fxDepth').checked = v.effects.depth_cue;
-    // A MIP has no shading effects: the toggles keep their state for the isosurface but are off
-    // limits meanwhile (the server ignores them for a MIP).
+    // MIP and DVR have no surface effects: the toggles keep their state for the isosurface but
+    // are off limits meanwhile (the server ignores them in those modes).
+    const iso = v.mode === 'iso';
     for (const id of ['fxShadows', 'fxHighlights', 'fxDepth']) {
-      $(id).disabled = v.mode === 'mip';
-      $(id).parentElement.classList.toggle('inapplicable', v.mode === 'mip');
+      $(id).disabled = !iso;
+      $(id).parentElement.classList.toggle('inapplicable', !iso);
     }
-    $('histWrap').style.opacity = v.mode === 'mip' ? '0.45' : '1';
+    $('histWrap').style.opacity = iso ? '1' : '0.45';
+    $('tfSection').classList.toggle('hidden', iso);
+    $('dvrSection').classList.toggle('hidden', v.mode !== 'dvr');
+    $('tfMap').value = v.transfer_function.colormap;
+    const win = tfWindow();
+    if (win) {
+      $('winLabel').textContent = v.mode === 'mip' ? 'MIP window' : 'DVR window';
+      if (document.activeElement !== $('winLo')) $('winLo').value = +win[0].toPrecision(6);
+      if (document.activeElement !== $('winHi')) $('winHi').value = +win[1].toPrecision(6);
+    }
+    $('dvrStep').value = v.dvr.step;
+    $('dvrStepValue').textContent = v.dvr.step.toFixed(2);
+    for (const b of $('dvrMethod').children) b.classList.toggle('on', b.dataset.v === v.dvr.method);
+    $('dvrShading').checked = v.dvr.shading;
     drawHistogram();
+    drawTf();
   }
 
   $('iso').addEventListener('input', () => {
@@ -403,6 +434,58 @@
     });
   }
   $('reset').addEventListener('click', resetView);
+  segment('dvrMethod', (v) => { S.view.dvr.method = v; });
+  $('dvrStep').addEventListener('input', () => {
+    if (!S.view) return;
+    S.view.dvr.step = Number($('dvrStep').value);
+    $('dvrStepValue').textContent = S.view.dvr.step.toFixed(2);
+    requestSend(true);
+  });
+  $('dvrStep').addEventListener('change', () => requestSend(false));
+  $('dvrShading').addEventListener('change', () => {
+    if (!S.view) return;
+    S.view.dvr.shading = $('dvrShading').checked;
+    requestSend(false);
+  });
+  $('tfMap').addEventListener('change', () => {
+    if (!S.view) return;
+    S.view.transfer_function.colormap = $('tfMap').value;
+    drawTf();
+    requestSend(false);
+  });
+  // The window of the mode shown: MIP and DVR each keep their own (the scene's mip.window and
+  // dvr.window); the transfer function's positions are fractions of it.
+  function tfWindow() {
+    if (!S.view) return null;
+    return S.view.mode === 'mip' ? S.view.mip.window : S.view.dvr.window;
+  }
+  function setWindow(lo, hi, interacting) {
+    const d = S.hello.dataset;
+    const range = (d.valueMax - d.valueMin) || 1;
+    // The server's rule: inside the data range widened by its width, lo < hi by a margin.
+    lo = clamp(lo, d.valueMin - range, d.valueMax + range);
+    hi = clamp(hi, d.valueMin - range, d.valueMax + range);
+    const gap = range * 1e-3;
+    if (!(hi - lo >= gap)) { if (lo + gap <= d.valueMax + range) hi = lo + gap; else lo = hi - gap; }
+    const w = tfWindow();
+    w[0] = lo;
+    w[1] = hi;
+    syncControls();
+    requestSend(interacting);
+  }
+  for (const id of ['winLo', 'winHi']) {
+    $(id).addEventListener('change', () => {
+      const w = tfWindow();
+      if (!w) return;
+      const lo = Number($('winLo').value), hi = Number($('winHi').value);
+      if (!isFinite(lo) || !isFinite(hi)) { syncControls(); return; }
+      setWindow(lo, hi, false);
+    });
+  }
+  $('winReset').addEventListener('click', () => {
+    if (!S.hello || !tfWindow()) return;
+    setWindow(S.hello.dataset.valueMin, S.hello.dataset.valueMax, false);
+  });
 
   // ---------------------------------------------------------------- histogram
   function drawHistogram() {
@@ -441,6 +524,207 @@
       g.fill();
     }
   }
+
+  // ---------------------------------------------------------------- transfer-function editor
+  // Over the value histogram: the window's bar at the top (drag its ends to move them, its middle
+  // to move both), the opacity curve in the colour map's colours, and its control points. Click
+  // adds a point, drag moves one, double-click or right-click removes one (the ends at 0 and 1
+  // move only up and down and stay). Positions are fractions of the window, opacity 0 at the
+  // bottom to 1 at the top; the server checks the same rules again (view_state.h).
+  const TF_PAD = 10, TF_BAR = 9;
+  function tfGeom() {
+    const c = $('tf');
+    const dpr = window.devicePixelRatio || 1;
+    const d = S.hello.dataset;
+    const w = tfWindow();
+    const lo = Math.min(d.valueMin, w[0]), hi = Math.max(d.valueMax, w[1]);
+    const W = c.clientWidth, H = c.clientHeight;
+    const top = TF_BAR + 4, bottom = H - 4;
+    return {
+      c, dpr, W, H, top, bottom, lo, hi,
+      vx: (v) => (v - lo) / ((hi - lo) || 1) * W,
+      xv: (x) => lo + x / (W || 1) * (hi - lo),
+      // A control point's position in CSS pixels, and back.
+      px: (p) => [(w[0] + p[0] * (w[1] - w[0]) - lo) / ((hi - lo) || 1) * W, bottom - p[1] * (bottom - top)],
+      tx: (x) => (lo + x / (W || 1) * (hi - lo) - w[0]) / ((w[1] - w[0]) || 1),
+      ty: (y) => clamp((bottom - y) / ((bottom - top) || 1), 0, 1),
+    };
+  }
+  function colormapAt(t) {
+    const pts = S.colormaps && S.colormaps.get(S.view.transfer_function.colormap);
+    if (!pts || !pts.length) return [t, t, t];
+    t = clamp(t, 0, 1);
+    for (let i = 1; i < pts.length; i++) {
+      if (t <= pts[i][0]) {
+        const a = pts[i - 1], b = pts[i];
+        const f = (t - a[0]) / ((b[0] - a[0]) || 1);
+        return [0, 1, 2].map((k) => a[k + 1] + (b[k + 1] - a[k + 1]) * f);
+      }
+    }
+    const l = pts[pts.length - 1];
+    return [l[1], l[2], l[3]];
+  }
+  const rgb = (c, a = 1) => `rgba(${c.map((v) => Math.round(clamp(v, 0, 1) * 255)).join(',')},${a})`;
+  function drawTf() {
+    const c = $('tf');
+    if (!S.hello || !S.view || $('tfSection').classList.contains('hidden')) return;
+    const G = tfGeom();
+    const dpr = G.dpr;
+    const w = Math.max(1, Math.round(G.W * dpr)), h = Math.max(1, Math.round(G.H * dpr));
+    if (c.width !== w || c.height !== h) { c.width = w; c.height = h; }
+    const g = c.getContext('2d');
+    g.setTransform(dpr, 0, 0, dpr, 0, 0);
+    g.clearRect(0, 0, G.W, G.H);
+    const counts = S.hello.histogram.counts;
+    const hmin = S.hello.histogram.min, hmax = S.hello.histogram.max;
+    let max = 0;
+    for (const v of counts) max = Math.max(max, Math.log1p(v));
+    g.fillStyle = 'rgba(127,138,153,0.35)';
+    for (let i = 0; i < counts.length; i++) {
+      const x0 = G.vx(hmin + i / counts.length * (hmax - hmin)), x1 = G.vx(hmin + (i + 1) / counts.length * (hmax - hmin));
+      const bh = max > 0 ? Math.log1p(counts[i]) / max * (G.bottom - G.top) : 0;
+      g.fillRect(x0, G.bottom - bh, Math.max(1, x1 - x0), bh);
+    }
+    const win = tfWindow();
+    const wx0 = G.vx(win[0]), wx1 = G.vx(win[1]);
+    // The window bar, in the colour map.
+    const grad = g.createLinearGradient(wx0, 0, wx1, 0);
+    for (let i = 0; i <= 16; i++) grad.addColorStop(i / 16, rgb(colormapAt(i / 16)));
+    g.fillStyle = grad;
+    g.fillRect(wx0, 1, Math.max(1, wx1 - wx0), TF_BAR - 2);
+    g.fillStyle = '#fff';
+    g.fillRect(wx0 - 1, 0, 2, TF_BAR);
+    g.fillRect(wx1 - 1, 0, 2, TF_BAR);
+    g.strokeStyle = 'rgba(255,255,255,0.18)';
+    g.setLineDash([3, 3]);
+    g.beginPath(); g.moveTo(wx0, TF_BAR); g.lineTo(wx0, G.H); g.moveTo(wx1, TF_BAR); g.lineTo(wx1, G.H); g.stroke();
+    g.setLineDash([]);
+    // The opacity curve, filled with the colours it gives, then its points.
+    const pts = S.view.transfer_function.opacity;
+    const fill = g.createLinearGradient(wx0, 0, wx1, 0);
+    for (let i = 0; i <= 16; i++) fill.addColorStop(i / 16, rgb(colormapAt(i / 16), 0.55));
+    g.beginPath();
+    g.moveTo(G.px(pts[0])[0], G.bottom);
+    for (const p of pts) { const [x, y] = G.px(p); g.lineTo(x, y); }
+    g.lineTo(G.px(pts[pts.length - 1])[0], G.bottom);
+    g.closePath();
+    g.fillStyle = fill;
+    g.fill();
+    g.beginPath();
+    pts.forEach((p, i) => { const [x, y] = G.px(p); if (i) g.lineTo(x, y); else g.moveTo(x, y); });
+    g.strokeStyle = '#e8ecf2';
+    g.lineWidth = 1.5;
+    g.stroke();
+    pts.forEach((p, i) => {
+      const [x, y] = G.px(p);
+      g.beginPath();
+      g.arc(x, y, i === tfDrag.index ? 5 : 4, 0, 2 * Math.PI);
+      g.fillStyle = rgb(colormapAt(p[0]));
+      g.fill();
+      g.strokeStyle = '#fff';
+      g.lineWidth = 1.2;
+      g.stroke();
+    });
+    $('tfMin').textContent = fmtNum(G.lo);
+    $('tfMax').textContent = fmtNum(G.hi);
+    $('tfInfo').textContent = `${pts.length} points`;
+  }
+  const tfDrag = { index: -1, what: null, pointer: null, grab: 0 };
+  function tfHit(e) {
+    const G = tfGeom();
+    const r = G.c.getBoundingClientRect();
+    const x = e.clientX - r.left, y = e.clientY - r.top;
+    const pts = S.view.transfer_function.opacity;
+    let best = -1, bestD = 9;
+    pts.forEach((p, i) => {
+      const [px, py] = G.px(p);
+      const dd = Math.hypot(px - x, py - y);
+      if (dd < bestD) { bestD = dd; best = i; }
+    });
+    return { G, x, y, point: best };
+  }
+  // Moves point i to canvas (x, y): between its neighbours, the ends fixed at 0 and 1.
+  function tfMove(G, i, x, y) {
+    const pts = S.view.transfer_function.opacity;
+    const eps = 1e-3;
+    let t = G.tx(x);
+    if (i === 0) t = 0;
+    else if (i === pts.length - 1) t = 1;
+    else t = clamp(t, pts[i - 1][0] + eps, pts[i + 1][0] - eps);
+    pts[i] = [+t.toFixed(5), +G.ty(y).toFixed(4)];
+  }
+  $('tf').addEventListener('pointerdown', (e) => {
+    if (!S.view || !S.hello || e.button === 2) return;
+    const { G, x, y, point } = tfHit(e);
+    const win = tfWindow();
+    const wx0 = G.vx(win[0]), wx1 = G.vx(win[1]);
+    tfDrag.pointer = e.pointerId;
+    if (point >= 0) {
+      tfDrag.what = 'point';
+      tfDrag.index = point;
+    } else if (y <= TF_BAR + 2 && Math.abs(x - wx0) <= 6) {
+      tfDrag.what = 'lo';
+    } else if (y <= TF_BAR + 2 && Math.abs(x - wx1) <= 6) {
+      tfDrag.what = 'hi';
+    } else if (y <= TF_BAR + 2 && x > wx0 && x < wx1) {
+      tfDrag.what = 'window';
+      tfDrag.grab = G.xv(x);
+    } else {
+      // A new point where the click is, if it falls inside the window and the list has room.
+      const pts = S.view.transfer_function.opacity;
+      const t = G.tx(x);
+      if (!(t > 0 && t < 1) || pts.length >= S.limits.maxTfPoints) { tfDrag.pointer = null; return; }
+      let i = pts.findIndex((p) => p[0] > t);
+      if (i <= 0) { tfDrag.pointer = null; return; }
+      if (t - pts[i - 1][0] < 2e-3 || pts[i][0] - t < 2e-3) { tfDrag.pointer = null; return; }
+      pts.splice(i, 0, [t, 0]);
+      tfMove(G, i, x, y);
+      tfDrag.what = 'point';
+      tfDrag.index = i;
+      requestSend(true);
+    }
+    $('tf').setPointerCapture(e.pointerId);
+    drawTf();
+    e.preventDefault();
+  });
+  $('tf').addEventListener('pointermove', (e) => {
+    if (tfDrag.pointer !== e.pointerId || !S.view) return;
+    const { G, x, y } = tfHit(e);
+    const win = tfWindow();
+    if (tfDrag.what === 'point') tfMove(G, tfDrag.index, x, y);
+    else if (tfDrag.what === 'lo') { setWindow(Math.min(G.xv(x), win[1]), win[1], true); return; }
+    else if (tfDrag.what === 'hi') { setWindow(win[0], Math.max(G.xv(x), win[0]), true); return; }
+    else if (tfDrag.what === 'window') {
+      const dv = G.xv(x) - tfDrag.grab;
+      tfDrag.grab = G.xv(x);
+      setWindow(win[0] + dv, win[1] + dv, true);
+      return;
+    }
+    drawTf();
+    requestSend(true);
+  });
+  const tfEnd = (e) => {
+    if (tfDrag.pointer !== e.pointerId) return;
+    tfDrag.pointer = null;
+    tfDrag.what = null;
+    tfDrag.index = -1;
+    drawTf();
+    requestSend(false);
+  };
+  $('tf').addEventListener('pointerup', tfEnd);
+  $('tf').addEventListener('pointercancel', tfEnd);
+  const tfRemove = (e) => {
+    e.preventDefault();
+    if (!S.view) return;
+    const { point } = tfHit(e);
+    const pts = S.view.transfer_function.opacity;
+    if (point <= 0 || point >= pts.length - 1) return;  // the ends stay
+    pts.splice(point, 1);
+    drawTf();
+    requestSend(false);
+  };
+  $('tf').addEventListener('dblclick', tfRemove);
+  $('tf').addEventListener('contextmenu', tfRemove);
 
   // ---------------------------------------------------------------- statistics
   const nodeColours = ['#f0a35e', '#62b6de', '#9bd36f', '#d877c8', '#e6d15c', '#7f8cf0', '#f07a7a', '#5fd3c4'];
@@ -545,7 +829,7 @@
       timestep: v.timestep,
       mode: v.mode,
       // What the frame applied: a session file's MIP frame takes no effects.
-      effects: v.mode === 'mip' ? { shadows: false, phong: false, depth_cue: false }
+      effects: v.mode !== 'iso' ? { shadows: false, phong: false, depth_cue: false }
                                 : Object.assign({}, v.effects),
     });
     $('recInfo').textContent = `recording… ${S.recording.frames.length} frames`;
@@ -608,6 +892,7 @@
       S.lastDrawnFrame = Math.max(0, S.lastDrawnFrame - 1);  // let the next frame repaint
     }
     drawHistogram();
+    drawTf();
   }
   let resizeTimer = 0;
   new ResizeObserver(() => {

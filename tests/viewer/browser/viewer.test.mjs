@@ -252,6 +252,121 @@ try {
   await page.click('label:has(#fxHighlights)');
   await waitFinal(seq + 1, 'highlights off');
 
+  // ---------------------------------------------------------------- DVR and the transfer-function editor
+  // Switch to DVR, edit the transfer function (add a point, drag it, remove it, a colour map, the
+  // window), the DVR settings, then MIP and back: every step renders, no error arrives, and the
+  // page's state and the server's agree (the frame after a round trip is the frame before it).
+  const errorsBefore = (await V('errors')).length;
+  const isoBefore = await thumb();
+  const tfState = () => V('view').then((v) => v.transfer_function);
+  seq = await V('seq');
+  await page.click('#mode button[data-v="dvr"]');
+  await waitFinal(seq + 1, 'DVR mode');
+  let dvrT = await thumb();
+  check(diff(isoBefore, dvrT) > 0.5, 'DVR mode changes the frame', `mean |Δ| ${diff(isoBefore, dvrT).toFixed(2)}`);
+  const shown = await page.evaluate(() => ['tfSection', 'dvrSection'].map((id) => !document.getElementById(id).classList.contains('hidden')));
+  check(shown.every((x) => x), 'DVR shows the transfer-function editor and the DVR settings', JSON.stringify(shown));
+  const dvrFxOff = await page.evaluate(() => ['fxShadows', 'fxHighlights', 'fxDepth'].every((id) => document.getElementById(id).disabled));
+  check(dvrFxOff, 'the surface effects are off limits in DVR mode');
+  const mapNames = await page.evaluate(() => [...document.getElementById('tfMap').options].map((o) => o.value));
+  check(mapNames.includes('viridis') && mapNames.includes('grayscale') && mapNames.length >= 5,
+        'the colour maps are the server\'s', mapNames.join(','));
+
+  const tb = await page.locator('#tf').boundingBox();
+  const nPoints0 = (await tfState()).opacity.length;
+  // Add a point high up at 80% of the canvas (inside the window: the data range at first).
+  seq = await V('seq');
+  await page.mouse.click(tb.x + tb.width * 0.8, tb.y + tb.height * 0.25);
+  await waitFinal(seq + 1, 'a transfer-function point added');
+  let tf1 = await tfState();
+  check(tf1.opacity.length === nPoints0 + 1, 'a click adds a control point', `${nPoints0} → ${tf1.opacity.length}`);
+  const added = tf1.opacity.findIndex((p) => Math.abs(p[0] - 0.8) < 0.03);
+  check(added > 0 && tf1.opacity[added][1] > 0.6, 'where the click was', JSON.stringify(tf1.opacity));
+  const tAdded = await thumb();
+  check(diff(dvrT, tAdded) > 0.3, 'and changes the frame', `mean |Δ| ${diff(dvrT, tAdded).toFixed(2)}`);
+  // Drag it down.
+  const [px, py] = [tb.x + tb.width * tf1.opacity[added][0], tb.y + tb.height * 0.25];
+  seq = await V('seq');
+  await page.mouse.move(px, py);
+  await page.mouse.down();
+  for (let i = 1; i <= 6; i++) { await page.mouse.move(px, py + i * tb.height * 0.1); await sleep(20); }
+  await page.mouse.up();
+  await waitFinal(seq + 1, 'a transfer-function point dragged');
+  const tf2 = await tfState();
+  check(tf2.opacity.length === tf1.opacity.length && tf2.opacity[added][1] < tf1.opacity[added][1] - 0.3,
+        'dragging moves the point', `${tf1.opacity[added][1]} → ${tf2.opacity[added][1]}`);
+  const tDragged = await thumb();
+  check(diff(tAdded, tDragged) > 0.3, 'and changes the frame', `mean |Δ| ${diff(tAdded, tDragged).toFixed(2)}`);
+  // Remove it again.
+  seq = await V('seq');
+  // The editor's geometry (viewer.js tfGeom): opacity 1 at 13 px from the top, 0 at 4 px from the bottom.
+  const ry = tb.y + (tb.height - 4) - tf2.opacity[added][1] * (tb.height - 4 - 13);
+  await page.mouse.dblclick(tb.x + tb.width * tf2.opacity[added][0], ry);
+  await waitFinal(seq + 1, 'a transfer-function point removed');
+  const tf3 = await tfState();
+  check(tf3.opacity.length === nPoints0, 'a double-click removes the point', JSON.stringify(tf3.opacity));
+  // A colour map.
+  seq = await V('seq');
+  await page.selectOption('#tfMap', 'viridis');
+  await waitFinal(seq + 1, 'colour map');
+  check((await tfState()).colormap === 'viridis', 'the colour map is in the view state');
+  const tViridis = await thumb();
+  check(diff(dvrT, tViridis) > 0.3, 'a colour map changes the frame', `mean |Δ| ${diff(dvrT, tViridis).toFixed(2)}`);
+  // The window, from its fields.
+  const d = (await page.evaluate(() => window.vmdsmViewer.view)).dvr.window;
+  seq = await V('seq');
+  const lo = d[0] + 0.2 * (d[1] - d[0]);
+  await page.fill('#winLo', String(lo));
+  await page.press('#winLo', 'Enter');
+  await waitFinal(seq + 1, 'DVR window');
+  const dWin = (await V('view')).dvr.window;
+  check(Math.abs(dWin[0] - lo) < 1e-6 && dWin[1] === d[1], 'the window field sets the DVR window', JSON.stringify(dWin));
+  const tWin = await thumb();
+  check(diff(tViridis, tWin) > 0.3, 'and changes the frame', `mean |Δ| ${diff(tViridis, tWin).toFixed(2)}`);
+  // Step, method, shading.
+  seq = await V('seq');
+  await page.evaluate(() => { const s = document.getElementById('dvrStep'); s.value = '1.5'; s.dispatchEvent(new Event('input')); s.dispatchEvent(new Event('change')); });
+  await page.click('#dvrMethod button[data-v="preintegrated"]');
+  await page.click('label:has(#dvrShading)');
+  await waitFinal(seq + 1, 'DVR step, method and shading');
+  const dv = (await V('view')).dvr;
+  check(dv.step === 1.5 && dv.method === 'preintegrated' && dv.shading === true, 'step, method and shading are in the view state', JSON.stringify(dv));
+  dvrT = await thumb();
+  check(diff(tWin, dvrT) > 0.3, 'and change the frame', `mean |Δ| ${diff(tWin, dvrT).toFixed(2)}`);
+  // MIP: the same transfer function, a window of its own.
+  const tfDvr = JSON.stringify(await tfState());
+  seq = await V('seq');
+  await page.click('#mode button[data-v="mip"]');
+  await waitFinal(seq + 1, 'MIP from DVR');
+  const mipT = await thumb();
+  check(diff(dvrT, mipT) > 0.5, 'MIP from DVR changes the frame', `mean |Δ| ${diff(dvrT, mipT).toFixed(2)}`);
+  check(JSON.stringify(await tfState()) === tfDvr, 'MIP keeps the transfer function');
+  check((await page.textContent('#winLabel')) === 'MIP window', 'the window fields are the MIP window\'s now');
+  const mw = (await V('view')).mip.window;
+  seq = await V('seq');
+  const mhi = mw[0] + 0.5 * (mw[1] - mw[0]);
+  await page.fill('#winHi', String(mhi));
+  await page.press('#winHi', 'Enter');
+  await waitFinal(seq + 1, 'MIP window');
+  const vMip = await V('view');
+  check(Math.abs(vMip.mip.window[1] - mhi) < 1e-6 && JSON.stringify(vMip.dvr.window) === JSON.stringify(dWin),
+        'the MIP window moves, the DVR window stays', `${JSON.stringify(vMip.mip.window)} / ${JSON.stringify(vMip.dvr.window)}`);
+  const mipT2 = await thumb();
+  check(diff(mipT, mipT2) > 0.3, 'the MIP window changes the frame', `mean |Δ| ${diff(mipT, mipT2).toFixed(2)}`);
+  // Back to DVR and to the isosurface: the same pictures as before.
+  seq = await V('seq');
+  await page.click('#mode button[data-v="dvr"]');
+  await waitFinal(seq + 1, 'back to DVR');
+  check(diff(dvrT, await thumb()) < 0.5, 'back to DVR, the same picture', `mean |Δ| ${diff(dvrT, await thumb()).toFixed(2)}`);
+  seq = await V('seq');
+  await page.click('#mode button[data-v="iso"]');
+  await waitFinal(seq + 1, 'back to the isosurface from DVR');
+  check(diff(isoBefore, await thumb()) < 0.5, 'back to the isosurface, the same picture', `mean |Δ| ${diff(isoBefore, await thumb()).toFixed(2)}`);
+  const hiddenAgain = await page.evaluate(() => ['tfSection', 'dvrSection'].every((id) => document.getElementById(id).classList.contains('hidden')));
+  check(hiddenAgain, 'the isosurface hides the transfer-function editor');
+  const errs = (await V('errors')).slice(errorsBefore);
+  check(errs.length === 0, 'no error arrived while switching and editing', errs.join(' | '));
+
   // ---------------------------------------------------------------- zoom with the wheel
   seq = await V('seq');
   const dist = (c) => Math.hypot(c.eye[0] - c.target[0], c.eye[1] - c.target[1], c.eye[2] - c.target[2]);
