@@ -2,13 +2,42 @@
 // docs/sessions.md) through the cluster — supervisor on rank 0, workers on the others, any DSM
 // mode — and writes per-frame statistics as CSV and the frames on request (paper §5, Figure 9).
 // Launch with `vmdsm launch --nodes N -- session …`, mpirun, or a host file.
+#include <cstdio>
+#include <fstream>
 #include <memory>
+#include <optional>
+#include <sstream>
+
+#include <nlohmann/json.hpp>
 
 #include "app/cluster_cli.h"
 #include "app/commands.h"
 #include "app/deprecated_alias.h"
+#include "render/scene.h"
 
 namespace vmdsm::app {
+
+namespace {
+
+// The "scene" of a viewer's recording (a JSON document {"format": "vmdsm-session", ...,
+// "scene": {...}, "frames": [...]}); nullopt for anything else (builtin:fig9, JSON lines, a
+// document without it). Its errors name the file and the field ("s.json: scene.mode: ...").
+Result<std::optional<render::Scene>> recordedScene(const std::string& spec) {
+    if (spec.empty() || spec == "scene" || spec.rfind("builtin:", 0) == 0)
+        return std::optional<render::Scene>{};
+    std::ifstream in(spec);
+    if (!in) return std::optional<render::Scene>{};  // loadSession names the missing file
+    std::stringstream text;
+    text << in.rdbuf();
+    const nlohmann::json doc = nlohmann::json::parse(text.str(), nullptr, false);
+    if (doc.is_discarded() || !doc.is_object() || !doc.contains("scene"))
+        return std::optional<render::Scene>{};
+    auto scene = render::parseScene(doc["scene"], spec);
+    if (!scene) return fail("scene of the recording: ", scene.message());
+    return std::optional<render::Scene>(std::move(*scene));
+}
+
+}  // namespace
 
 void addSessionCommand(CLI::App& app, int& exitCode) {
     auto* cmd = app.add_subcommand(
@@ -44,7 +73,21 @@ void addSessionCommand(CLI::App& app, int& exitCode) {
     cmd->footer(
         "Example: vmdsm launch --nodes 5 -- session --gen rm --cube 256 --dsm page "
         "--cache-bytes 8M --csv stats.csv --frames-dir out --frames-every 20");
-    cmd->callback([a, out, &exitCode] { exitCode = runSessionCommand(*a, *out); });
+    cmd->callback([a, out, &exitCode] {
+        // A recording of `vmdsm view` carries its look as "scene" (docs/viewer.md): without
+        // --scene it is the replay's, so the recording replays with its mode, transfer function,
+        // windows, surfaces, effects and lights.
+        if (a->scene.empty() && !a->preparedScene) {
+            auto sc = recordedScene(out->sessionSpec);
+            if (!sc) {
+                std::fprintf(stderr, "vmdsm session: error: %s\n", sc.message().c_str());
+                exitCode = 1;
+                return;
+            }
+            if (*sc) a->preparedScene = std::move(**sc);
+        }
+        exitCode = runSessionCommand(*a, *out);
+    });
 }
 
 }  // namespace vmdsm::app

@@ -35,6 +35,23 @@ void putVec(Writer& w, const render::Vec3& v) {
 bool getVec(Reader& r, render::Vec3& v) { return r.get(v.x) && r.get(v.y) && r.get(v.z); }
 constexpr uint32_t kFrameMagic = 0x464d5256;  // "VRMF"
 
+// The surfaces of a look: at most kMaxSurfaces, every number finite, colours ≥ 0.
+Status decodeLookSurfaces(Reader& r, FrameLook& look) {
+    uint32_t n = 0;
+    if (!r.get(n)) return fail("frame message: truncated look (surfaces)");
+    if (n > uint32_t(render::kMaxSurfaces))
+        return fail("frame message: ", n, " surfaces (at most ", render::kMaxSurfaces, ")");
+    look.surfaces.resize(n);
+    for (render::Surface& sf : look.surfaces) {
+        if (!r.get(sf.isovalue) || !getVec(r, sf.color)) return fail("frame message: truncated surface");
+        const render::Vec3& c = sf.color;
+        if (!std::isfinite(sf.isovalue) || !std::isfinite(c.x) || !std::isfinite(c.y) ||
+            !std::isfinite(c.z) || c.x < 0 || c.y < 0 || c.z < 0)
+            return fail("frame message: a surface with a non-finite or negative value");
+    }
+    return {};
+}
+
 // The MIP/DVR part of a look: windows, DVR settings, transfer function. Every number is checked
 // here and the transfer function rebuilt through its validating constructor.
 Status decodeLookVolume(Reader& r, FrameLook& look) {
@@ -48,7 +65,7 @@ Status decodeLookVolume(Reader& r, FrameLook& look) {
     if (flags > 3) return fail("frame message: bad DVR flags in the look");
     look.dvrShading = (flags & 1) != 0;
     look.dvrPreintegrated = (flags & 2) != 0;
-    if (np == 0) return {};
+    if (np == 0) return decodeLookSurfaces(r, look);
     if (np > kMaxFrameTfPoints)
         return fail("frame message: ", np, " transfer-function points (at most ", kMaxFrameTfPoints, ")");
     std::vector<render::TfPoint> pts(np);
@@ -73,7 +90,7 @@ Status decodeLookVolume(Reader& r, FrameLook& look) {
         return fail("frame message: the opacity curve must run from 0 to 1");
     look.transfer = std::make_shared<const render::TransferFunction>(
         nc > 0 ? tf->withOpacityCurve(std::move(curve)) : std::move(*tf));
-    return {};
+    return decodeLookSurfaces(r, look);
 }
 }  // namespace
 
@@ -128,6 +145,11 @@ std::vector<std::byte> encodeFrame(const FrameParams& p) {
                 w.put(x);
                 w.put(a);
             }
+        }
+        w.put(uint32_t(p.look->surfaces.size()));
+        for (const render::Surface& sf : p.look->surfaces) {
+            w.put(sf.isovalue);
+            putVec(w, sf.color);
         }
     }
     w.put(uint32_t(p.workers.size()));

@@ -100,6 +100,9 @@ struct FrameLook {
     double dvrStep = 0.5;
     bool dvrShading = false, dvrPreintegrated = false;
     std::shared_ptr<const render::TransferFunction> transfer;
+    // Every surface (1 .. render::kMaxSurfaces; empty: the base's); the first one's isovalue is
+    // the frame's, FrameParams::isovalue.
+    std::vector<render::Surface> surfaces;
 };
 
 struct FrameParams {

@@ -34,6 +34,10 @@ render::FrameSpec frameSpecFor(const render::FrameSpec& base, const FrameParams&
         s.dvr.shading = l.dvrShading;
         s.dvr.preintegrated = l.dvrPreintegrated;
         if (l.transfer) s.mip.transfer = s.dvr.transfer = l.transfer;
+        if (!l.surfaces.empty()) {
+            s.surfaces = l.surfaces;
+            s.surfaces[0].isovalue = p.isovalue;
+        }
     }
     return s;
 }

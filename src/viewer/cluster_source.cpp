@@ -109,6 +109,7 @@ cluster::FrameJob ClusterFrameSource::jobFor(const ViewState& view) {
     look.dvrShading = s.dvr.shading;
     look.dvrPreintegrated = s.dvr.preintegrated;
     look.transfer = s.dvr.transfer;
+    look.surfaces = s.surfaces;
     j.look = std::move(look);
     return j;
 }

@@ -1,4 +1,5 @@
 #include "viewer/http_server.h"
+#include "viewer/scene_export.h"
 
 #include <pthread.h>
 
@@ -205,6 +206,11 @@ private:
             auto& msg = std::get<ClientMessage>(m);
             if (auto* v = std::get_if<ViewRequest>(&msg)) loop_->submit(*v);
             else if (auto* s = std::get_if<SnapshotRequest>(&msg)) loop_->requestSnapshot(s->seq);
+            else if (auto* sc = std::get_if<SceneRequest>(&msg))
+                enqueue(Outgoing{nullptr,
+                                 std::make_shared<const std::string>(sceneMessage(
+                                     sc->seq, sceneJson(sc->view, impl_->source->info().name))),
+                                 false});
         }
         buffer_.consume(buffer_.size());
         if (!closed_) doRead();

@@ -81,6 +81,14 @@ std::variant<ClientMessage, ProtocolError> parseClientMessage(std::string_view t
         r.view = *v;
         return ClientMessage{r};
     }
+    if (t == "scene") {
+        SceneRequest r;
+        r.seq = *seq;
+        auto v = parseViewState(j, limits, {"type", "seq"});
+        if (!v) return ProtocolError{v.message(), seq};
+        r.view = *v;
+        return ClientMessage{r};
+    }
     if (t == "snapshot") {
         for (const auto& [key, value] : j.items()) {
             (void)value;
@@ -109,6 +117,11 @@ nlohmann::json colormapsJson() {
         maps.push_back({{"name", name}, {"points", pts}});
     }
     return maps;
+}
+
+std::string sceneMessage(uint64_t seq, const nlohmann::json& scene) {
+    nlohmann::json j{{"type", "scene"}, {"seq", seq}, {"scene", scene}};
+    return j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
 }
 
 std::string helloMessage(const DataInfo& info, const Histogram& h, const ViewState& defaults,

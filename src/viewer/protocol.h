@@ -5,6 +5,7 @@
 // kMaxJsonDepth deep, with "type" one of
 //   {"type": "view", "seq": n, "interacting": bool, <ViewState fields, see view_state.h>}
 //   {"type": "snapshot", "seq": n}     (a lossless PNG of the current view at full resolution)
+//   {"type": "scene", "seq": n, <ViewState fields>}   (the view's scene file, for a recording)
 // Anything else (binary messages, bad JSON, unknown types or fields, non-finite or out-of-range
 // numbers) is answered with {"type": "error", "seq": n|null, "message": "..."} and otherwise
 // ignored; the connection stays open.
@@ -16,6 +17,7 @@
 //   binary frame packet               [uint32 little-endian n][n bytes of JSON header][image]
 //                                     header {"type": "frame"|"snapshot", "seq", "frame", ...}
 //   text   {"type": "stats", ...}    after every frame
+//   text   {"type": "scene", "seq", "scene": {...}}   the answer to a scene request
 //   text   {"type": "error", ...}
 //
 // Pure functions; safe from any thread.
@@ -50,7 +52,13 @@ struct SnapshotRequest {
     uint64_t seq = 0;
 };
 
-using ClientMessage = std::variant<ViewRequest, SnapshotRequest>;
+// The scene file of a view (viewer/scene_export.h), which the page puts into its recordings.
+struct SceneRequest {
+    uint64_t seq = 0;
+    ViewState view;
+};
+
+using ClientMessage = std::variant<ViewRequest, SnapshotRequest, SceneRequest>;
 
 // A rejected message: the reason, and the message's "seq" when it could be read.
 struct ProtocolError {
@@ -72,6 +80,7 @@ std::variant<ClientMessage, ProtocolError> parsePageMessage(bool text, std::stri
 int jsonNestingDepth(std::string_view text);
 
 std::string errorMessage(std::string_view message, std::optional<uint64_t> seq);
+std::string sceneMessage(uint64_t seq, const nlohmann::json& scene);
 // The renderer's colour maps (render::TransferFunction::presetNames) as the page draws them:
 // [{"name": "viridis", "points": [[x, r, g, b], ...]}, ...]. The page keeps no copy of its own.
 nlohmann::json colormapsJson();

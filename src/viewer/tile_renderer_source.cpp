@@ -103,7 +103,14 @@ render::FrameSpec TileRendererSource::fromView(const ViewState& v) {
         case RenderMode::kMip: s.mode = render::Mode::kMip; break;
         case RenderMode::kDvr: s.mode = render::Mode::kDvr; break;
     }
+    // The slider's surface first, in the house colour, then the added ones in the page's order.
     s.surfaces = {render::Surface{v.isovalue, render::Vec3(0.90, 0.68, 0.44)}};
+    for (const SurfaceState& f : v.surfaces) {
+        render::Surface sf;
+        sf.isovalue = f.isovalue;
+        sf.color = render::Vec3(f.color[0], f.color[1], f.color[2]);
+        s.surfaces.push_back(sf);
+    }
     // A key light from above-left behind the camera (a headlight would hide every shadow) and a
     // weak one from below-right, so that the side away from the key light still shows its shape.
     const render::Vec3 f = glm::normalize(s.camera.target - s.camera.eye);

@@ -187,9 +187,52 @@ nlohmann::json toJson(const TransferState& t) {
     return {{"colormap", t.colormap}, {"opacity", pts}};
 }
 
+namespace {
+nlohmann::json surfacesJson(const std::vector<SurfaceState>& surfaces) {
+    nlohmann::json a = nlohmann::json::array();
+    for (const SurfaceState& f : surfaces)
+        a.push_back({{"isovalue", f.isovalue}, {"color", {f.color[0], f.color[1], f.color[2]}}});
+    return a;
+}
+
+Result<std::vector<SurfaceState>> parseSurfaces(const nlohmann::json& a, const ViewLimits& limits) {
+    if (!a.is_array()) return fail("surfaces: expected a list of {isovalue, color}");
+    if (a.size() > kMaxAddedSurfaces)
+        return fail("surfaces: ", a.size(), " added surfaces, at most ", kMaxAddedSurfaces,
+                    " (", kMaxAddedSurfaces + 1, " with the first)");
+    std::vector<SurfaceState> out;
+    for (size_t i = 0; i < a.size(); ++i) {
+        const std::string at = "surfaces[" + std::to_string(i) + "]";
+        const nlohmann::json& f = a[i];
+        if (!f.is_object()) return fail(at, ": expected an object {isovalue, color}");
+        VMDSM_TRY(onlyKnownKeys(f, {"isovalue", "color"}, {}, at));
+        for (const char* name : {"isovalue", "color"})
+            if (!field(f, name)) return fail(at, ".", name, ": missing");
+        SurfaceState sf;
+        auto iso = number(f["isovalue"], at + ".isovalue");
+        if (!iso) return iso.error();
+        if (*iso < limits.valueMin || *iso > limits.valueMax)
+            return fail(at, ".isovalue: ", num(*iso), " is outside the data range [",
+                        num(limits.valueMin), ", ", num(limits.valueMax), "]");
+        sf.isovalue = *iso;
+        const nlohmann::json& c = f["color"];
+        if (!c.is_array() || c.size() != 3) return fail(at, ".color: expected [r, g, b]");
+        for (size_t k = 0; k < 3; ++k) {
+            auto v = number(c[k], at + ".color[" + std::to_string(k) + "]");
+            if (!v) return v.error();
+            if (*v < 0 || *v > 1) return fail(at, ".color[", k, "]: ", num(*v), " is outside [0, 1]");
+            sf.color[k] = *v;
+        }
+        out.push_back(sf);
+    }
+    return out;
+}
+}  // namespace
+
 nlohmann::json toJson(const ViewState& v) {
     return {{"camera", toJson(v.camera)},
             {"isovalue", v.isovalue},
+            {"surfaces", surfacesJson(v.surfaces)},
             {"timestep", v.timestep},
             {"mode", modeName(v.mode)},
             {"effects", toJson(v.effects)},
@@ -252,11 +295,11 @@ Result<ViewState> parseViewState(const nlohmann::json& j, const ViewLimits& limi
                                  std::initializer_list<std::string_view> allowedExtra) {
     if (!j.is_object()) return fail("expected a JSON object");
     VMDSM_TRY(onlyKnownKeys(j,
-                            {"camera", "isovalue", "timestep", "mode", "effects",
+                            {"camera", "isovalue", "surfaces", "timestep", "mode", "effects",
                              "transfer_function", "dvr", "mip", "diagnostic", "width", "height"},
                             allowedExtra, ""));
     ViewState v;
-    for (const char* name : {"camera", "isovalue", "timestep", "mode", "effects",
+    for (const char* name : {"camera", "isovalue", "surfaces", "timestep", "mode", "effects",
                              "transfer_function", "dvr", "mip", "diagnostic", "width", "height"})
         if (!field(j, name)) return fail(name, ": missing");
 
@@ -270,6 +313,9 @@ Result<ViewState> parseViewState(const nlohmann::json& j, const ViewLimits& limi
         return fail("isovalue: ", *iso, " is outside the data range [", limits.valueMin, ", ",
                     limits.valueMax, "]");
     v.isovalue = *iso;
+    auto added = parseSurfaces(j["surfaces"], limits);
+    if (!added) return added.error();
+    v.surfaces = std::move(*added);
 
     auto ts = integer(j["timestep"], "timestep");
     if (!ts) return ts.error();

@@ -83,9 +83,18 @@ struct MipState {
     bool operator==(const MipState&) const = default;
 };
 
+// A surface added beyond the first (whose isovalue is ViewState::isovalue, the slider's, in the
+// house colour): its isovalue inside the data range and its linear RGB colour in [0, 1].
+struct SurfaceState {
+    double isovalue = 0;
+    Vec3 color{0.85, 0.85, 0.85};
+    bool operator==(const SurfaceState&) const = default;
+};
+
 struct ViewState {
     Camera camera;
     double isovalue = 0;
+    std::vector<SurfaceState> surfaces;  // the added ones: 0 .. kMaxAddedSurfaces
     int timestep = 0;
     RenderMode mode = RenderMode::kIsosurface;
     Effects effects;
@@ -117,12 +126,15 @@ inline constexpr double kMinScale = 1.0 / 16.0;
 // Control points of the opacity curve a page may send (the editor needs a handful).
 inline constexpr size_t kMaxTfPoints = 64;
 inline constexpr double kMinDvrStep = 0.1, kMaxDvrStep = 4.0;
+// Surfaces beyond the first: the renderer draws up to render::kMaxSurfaces in all.
+inline constexpr size_t kMaxAddedSurfaces = 7;
 
 std::string_view modeName(RenderMode m);
 std::string_view diagnosticName(DiagnosticView d);
 
 // JSON form: {"camera": {"eye": [x,y,z], "target": [..], "up": [..], "fovy": deg},
-//  "isovalue": v, "timestep": t, "mode": "iso"|"mip"|"dvr", "effects": {"shadows": b, "phong": b,
+//  "isovalue": v, "surfaces": [{"isovalue": v, "color": [r, g, b]}, ...] (the added ones),
+//  "timestep": t, "mode": "iso"|"mip"|"dvr", "effects": {"shadows": b, "phong": b,
 //  "depth_cue": b}, "transfer_function": {"colormap": name, "opacity": [[x, a], ...]},
 //  "dvr": {"window": [lo, hi], "step": s, "method": "sampled"|"preintegrated", "shading": b},
 //  "mip": {"window": [lo, hi]}, "diagnostic": "off"|"tiles"|"bricks", "width": w, "height": h}

@@ -95,12 +95,13 @@ def ws_frame(payload, opcode=1, fin=True, mask=b"\x11\x22\x33\x44"):
 
 view = (b'{"type":"view","seq":3,"interacting":false,"camera":{"eye":[100,-60,90],'
         b'"target":[31.5,31.5,31.5],"up":[0,0,1],"fovy":35},"isovalue":90,"timestep":0,'
+        b'"surfaces":[{"isovalue":140,"color":[0.2,0.5,0.9]}],'
         b'"mode":"iso","effects":{"phong":true,"shadows":false,"depth_cue":false},'
         b'"transfer_function":{"colormap":"grayscale","opacity":[[0,0],[0.3,0],[1,1]]},'
         b'"dvr":{"window":[0,255],"step":0.5,"method":"sampled","shading":false},'
         b'"mip":{"window":[0,255]},"diagnostic":"off","width":640,"height":480}')
 mip = (b'{"type":"view","seq":7,"interacting":true,"camera":{"eye":[100,50,20],"target":[32,32,32],'
-       b'"up":[0,0,1],"fovy":35},"isovalue":128.5,"timestep":0,"mode":"mip","effects":'
+       b'"up":[0,0,1],"fovy":35},"isovalue":128.5,"timestep":0,"mode":"mip","surfaces":[],"effects":'
        b'{"shadows":true,"highlights":false,"depthCue":true},'
        b'"transfer_function":{"colormap":"hot","opacity":[[0,0],[1,1]]},'
        b'"dvr":{"window":[0,255],"step":0.5,"method":"sampled","shading":false},'
@@ -108,7 +109,7 @@ mip = (b'{"type":"view","seq":7,"interacting":true,"camera":{"eye":[100,50,20],"
 # DVR with an edited transfer function, then the same with a point out of order and one opacity
 # outside [0, 1] (refused with the field's name).
 dvr = (b'{"type":"view","seq":9,"interacting":true,"camera":{"eye":[100,50,20],"target":[32,32,32],'
-       b'"up":[0,0,1],"fovy":35},"isovalue":60,"timestep":0,"mode":"dvr","effects":'
+       b'"up":[0,0,1],"fovy":35},"isovalue":60,"timestep":0,"mode":"dvr","surfaces":[],"effects":'
        b'{"shadows":false,"phong":false,"depth_cue":false},'
        b'"transfer_function":{"colormap":"viridis","opacity":[[0,0],[0.25,0.1],[0.5,0.8],[1,0.2]]},'
        b'"dvr":{"window":[10,240],"step":1.5,"method":"preintegrated","shading":true},'

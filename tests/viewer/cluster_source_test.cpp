@@ -224,8 +224,11 @@ TEST_F(ClusterSourceTest, FramesEqualTheSingleNodeRenderer) {
     g.mode = RenderMode::kMip;
     g.transfer.colormap = "hot";
     g.mip.window = {single_->info().valueMin + 5, single_->info().valueMax * 0.7};
+    ViewState h = b;  // added surfaces in their colours
+    h.surfaces = {{0.5 * (b.isovalue + single_->info().valueMax), {0.2, 0.4, 1.0}},
+                  {0.6 * a.isovalue, {0.1, 0.9, 0.3}}};
     int n = 0;
-    for (const ViewState& v : {a, b, c, d, e, f, g}) {
+    for (const ViewState& v : {a, b, c, d, e, f, g, h}) {
         SCOPED_TRACE("view " + std::to_string(n++));
         const Frame ref = render(*single_, v);
         const Frame got = render(*source_, v);
@@ -398,6 +401,8 @@ TEST(ClusterSourceUnit, DvrLookTravelsAndBadTransferFunctionsAreRefused) {
     v.transfer.opacity = {{0.0, 0.0}, {0.25, 0.5}, {1.0, 0.125}};
     v.dvr = {{3, 200}, 1.25, true, true};
     v.mip.window = {7, 99};
+    v.isovalue = 40;
+    v.surfaces = {{90, {0.25, 0.5, 1.0}}};
     const cluster::FrameJob j = ClusterFrameSource::jobFor(v);
     cluster::FrameParams p;
     p.frame = 3;
@@ -431,6 +436,14 @@ TEST(ClusterSourceUnit, DvrLookTravelsAndBadTransferFunctionsAreRefused) {
     EXPECT_TRUE(s.dvr.preintegrated);
     EXPECT_EQ(s.mip.hi, 99);
     EXPECT_EQ(s.dvr.transfer, s.mip.transfer);
+    ASSERT_EQ(l.surfaces.size(), 2u);
+    EXPECT_EQ(l.surfaces[1].isovalue, 90);
+    EXPECT_EQ(l.surfaces[1].color, render::Vec3(0.25, 0.5, 1.0));
+    p.isovalue = 41;  // the frame's isovalue is the first surface's
+    const render::FrameSpec s2 = cluster::frameSpecFor(render::FrameSpec{}, *cluster::decodeFrame(cluster::encodeFrame(p)));
+    ASSERT_EQ(s2.surfaces.size(), 2u);
+    EXPECT_EQ(s2.surfaces[0].isovalue, 41);
+    EXPECT_EQ(s2.surfaces[1].isovalue, 90);
     // Every truncation refused.
     const auto body = cluster::encodeFrame(p);
     for (size_t n = 0; n < body.size(); ++n)
@@ -448,6 +461,15 @@ TEST(ClusterSourceUnit, DvrLookTravelsAndBadTransferFunctionsAreRefused) {
     EXPECT_TRUE(withCurve({{0.0, 0.0}, {0.5, 0.5}, {1.0, 1.0}}).ok());
     cluster::FrameParams bad = p;
     bad.look->dvrHi = std::numeric_limits<double>::quiet_NaN();
+    EXPECT_FALSE(cluster::decodeFrame(cluster::encodeFrame(bad)).ok());
+    bad = p;
+    bad.look->surfaces.resize(render::kMaxSurfaces + 1);
+    EXPECT_FALSE(cluster::decodeFrame(cluster::encodeFrame(bad)).ok());
+    bad = p;
+    bad.look->surfaces[1].color.y = -1;
+    EXPECT_FALSE(cluster::decodeFrame(cluster::encodeFrame(bad)).ok());
+    bad = p;
+    bad.look->surfaces[1].isovalue = std::numeric_limits<double>::infinity();
     EXPECT_FALSE(cluster::decodeFrame(cluster::encodeFrame(bad)).ok());
     bad = p;
     bad.look->mode = uint8_t(render::Mode::kDvr) + 1;

@@ -2,8 +2,11 @@
 
 #include <cmath>
 
+#include "render/scene.h"
 #include "render/transfer_function.h"
 #include "viewer/protocol.h"
+#include "viewer/scene_export.h"
+#include "viewer/tile_renderer_source.h"
 
 namespace vmdsm::viewer {
 namespace {
@@ -24,6 +27,7 @@ nlohmann::json validView() {
         "type": "view", "seq": 7, "interacting": true,
         "camera": {"eye": [100, 50, 20], "target": [32, 32, 32], "up": [0, 0, 1], "fovy": 35},
         "isovalue": 128.5, "timestep": 2, "mode": "mip",
+        "surfaces": [{"isovalue": 60, "color": [0.2, 0.5, 0.9]}],
         "effects": {"shadows": true, "highlights": false, "depthCue": true},
         "transfer_function": {"colormap": "viridis", "opacity": [[0, 0], [0.4, 0.1], [1, 0.8]]},
         "dvr": {"window": [10, 200], "step": 0.75, "method": "preintegrated", "shading": true},
@@ -110,7 +114,7 @@ TEST(Protocol, RejectsOversizedAndDeeplyNestedInput) {
 }
 
 TEST(Protocol, NamesTheFieldOfAMissingOrUnknownField) {
-    for (const char* f : {"camera", "isovalue", "timestep", "mode", "effects", "transfer_function",
+    for (const char* f : {"camera", "isovalue", "surfaces", "timestep", "mode", "effects", "transfer_function",
                           "dvr", "mip", "diagnostic", "width", "height", "interacting"}) {
         auto j = validView();
         j.erase(f);
@@ -138,7 +142,7 @@ TEST(Protocol, RejectsNonFiniteAndWronglyTypedCameraValues) {
     const std::string overflow =
         R"({"type":"view","seq":1,"interacting":false,"camera":{"eye":[1e999,0,0],)"
         R"("target":[0,0,0],"up":[0,0,1],"fovy":35},"isovalue":1,"timestep":0,"mode":"iso",)"
-        R"("effects":{"shadows":false,"highlights":false,"depthCue":false},)"
+        R"("surfaces":[],"effects":{"shadows":false,"highlights":false,"depthCue":false},)"
         R"("transfer_function":{"colormap":"grayscale","opacity":[[0,0],[1,1]]},)"
         R"("dvr":{"window":[0,255],"step":0.5,"method":"sampled","shading":false},)"
         R"("mip":{"window":[0,255]},"diagnostic":"off","width":10,"height":10})";
@@ -238,6 +242,9 @@ TEST(Protocol, ParsesTheTransferFunctionDvrAndMipSettings) {
     EXPECT_TRUE(v.dvr.preintegrated);
     EXPECT_TRUE(v.dvr.shading);
     EXPECT_EQ(v.mip.window, (Window{20, 250}));
+    ASSERT_EQ(v.surfaces.size(), 1u);
+    EXPECT_EQ(v.surfaces[0].isovalue, 60);
+    EXPECT_EQ(v.surfaces[0].color, (Vec3{0.2, 0.5, 0.9}));
     // And back: toJson writes what parseViewState reads.
     nlohmann::json back = toJson(v);
     EXPECT_EQ(back["dvr"]["method"], "preintegrated");
@@ -290,11 +297,30 @@ TEST(Protocol, RefusesBadTransferFunctionsAndWindowsNamingTheField) {
         {"/dvr/early_termination", "0.5", "dvr: unknown field \"early_termination\""},
         {"/mip/window", "[5, 1]", "mip.window: [5, 1] must have lo < hi"},
         {"/mip/color", "[1, 1, 1]", "mip: unknown field \"color\""},
+        {"/surfaces", "{}", "surfaces: expected a list of {isovalue, color}"},
+        {"/surfaces/0/isovalue", "300", "surfaces[0].isovalue: 300 is outside the data range [0, 255]"},
+        {"/surfaces/0/isovalue", "null", "surfaces[0].isovalue: expected a number"},
+        {"/surfaces/0/color", "[1, 0.5]", "surfaces[0].color: expected [r, g, b]"},
+        {"/surfaces/0/color", "[1, 0.5, 1.5]", "surfaces[0].color[2]: 1.5 is outside [0, 1]"},
+        {"/surfaces/0/color", R"([1, "red", 0])", "surfaces[0].color[1]: expected a number"},
+        {"/surfaces/0/shine", "1", "surfaces[0]: unknown field \"shine\""},
+        {"/surfaces/1", "3", "surfaces[1]: expected an object"},
     };
     for (const Case& c : cases) {
         auto j = validView();
         j[nlohmann::json::json_pointer(c.path)] = nlohmann::json::parse(c.value);
         EXPECT_NE(errorOf(j).find(c.error), std::string::npos) << c.path << " = " << c.value << ": " << errorOf(j);
+    }
+    // Too many surfaces; a missing field of one.
+    {
+        auto k = validView();
+        for (int i = 0; i < 7; ++i) k["surfaces"].push_back({{"isovalue", 10 * i}, {"color", {0.5, 0.5, 0.5}}});
+        EXPECT_NE(errorOf(k).find("surfaces: 8 added surfaces, at most 7 (8 with the first)"), std::string::npos)
+            << errorOf(k);
+        k["surfaces"].erase(7);
+        EXPECT_EQ(errorOf(k), "");
+        k["surfaces"][0].erase("color");
+        EXPECT_NE(errorOf(k).find("surfaces[0].color: missing"), std::string::npos) << errorOf(k);
     }
     // Too many points.
     auto j = validView();
@@ -310,6 +336,61 @@ TEST(Protocol, RefusesBadTransferFunctionsAndWindowsNamingTheField) {
     j = validView();
     j["transfer_function"].erase("opacity");
     EXPECT_NE(errorOf(j).find("transfer_function.opacity: missing"), std::string::npos);
+}
+
+TEST(Protocol, ASceneRequestCarriesAViewAndIsAnsweredWithItsSceneFile) {
+    auto j = validView();
+    j["type"] = "scene";
+    j.erase("interacting");
+    auto r = parseClientMessage(j.dump(), limits());
+    ASSERT_TRUE(std::holds_alternative<ClientMessage>(r)) << std::get<ProtocolError>(r).message;
+    const auto* sc = std::get_if<SceneRequest>(&std::get<ClientMessage>(r));
+    ASSERT_NE(sc, nullptr);
+    EXPECT_EQ(sc->seq, 7u);
+    EXPECT_EQ(sc->view.transfer.colormap, "viridis");
+    // The same rules as a view: a bad transfer function is refused, naming the field.
+    j["transfer_function"]["opacity"][1][1] = 2;
+    EXPECT_NE(errorOf(j).find("transfer_function.opacity[1]: opacity 2 is outside [0, 1]"), std::string::npos)
+        << errorOf(j);
+    j = validView();
+    j["type"] = "scene";  // "interacting" belongs to a view request only
+    EXPECT_NE(errorOf(j).find("unknown field \"interacting\""), std::string::npos) << errorOf(j);
+
+    const ViewState v = std::get<SceneRequest>(std::get<ClientMessage>(r)).view;
+    const nlohmann::json scene = sceneJson(v, "x.vmdsm");
+    auto reply = nlohmann::json::parse(sceneMessage(7, scene));
+    EXPECT_EQ(reply["type"], "scene");
+    EXPECT_EQ(reply["seq"], 7);
+    EXPECT_EQ(reply["scene"]["mode"], "mip");
+    EXPECT_EQ(reply["scene"]["transfer_function"]["colormap"], "viridis");
+    EXPECT_EQ(reply["scene"]["mip"]["window"][1], 250);
+    EXPECT_EQ(reply["scene"]["dvr"]["method"], "preintegrated");
+    ASSERT_EQ(reply["scene"]["surfaces"].size(), 2u);  // the slider's and the added one
+    EXPECT_EQ(reply["scene"]["surfaces"][1]["isovalue"], 60);
+    EXPECT_EQ(reply["scene"]["effects"].size(), 0u);  // a MIP takes none
+    // A scene file as it is: the renderer's parser takes it and gives the viewer's look back.
+    auto parsed = render::parseScene(scene, "");
+    ASSERT_TRUE(parsed.ok()) << parsed.message();
+    const render::FrameSpec want = TileRendererSource::fromView(v);
+    const render::FrameSpec& got = parsed->frame;
+    EXPECT_EQ(got.mode, want.mode);
+    EXPECT_EQ(got.width, want.width);
+    EXPECT_EQ(got.mip.lo, want.mip.lo);
+    EXPECT_EQ(got.mip.hi, want.mip.hi);
+    EXPECT_EQ(got.dvr.lo, want.dvr.lo);
+    EXPECT_EQ(got.dvr.step, want.dvr.step);
+    EXPECT_EQ(got.dvr.preintegrated, want.dvr.preintegrated);
+    EXPECT_EQ(got.dvr.shading, want.dvr.shading);
+    ASSERT_EQ(got.lights.size(), want.lights.size());
+    EXPECT_EQ(got.lights[0].direction, want.lights[0].direction);
+    EXPECT_EQ(got.background, want.background);
+    ASSERT_TRUE(got.dvr.transfer);
+    for (double t : {0.0, 0.2, 0.4, 0.7, 1.0}) {
+        EXPECT_EQ(got.dvr.transfer->opacity(t), want.dvr.transfer->opacity(t));
+        EXPECT_EQ(got.dvr.transfer->color(t), want.dvr.transfer->color(t));
+    }
+    ASSERT_EQ(got.surfaces.size(), want.surfaces.size());
+    EXPECT_EQ(got.surfaces[1].color, want.surfaces[1].color);
 }
 
 TEST(Protocol, HelloCarriesTheRenderersColourMaps) {

@@ -194,6 +194,29 @@ TEST_F(TileRendererSourceTest, DvrIgnoresTheSurfaceEffectsTheViewStillHolds) {
     EXPECT_EQ(fx.stats.shadowRays, 0u);
 }
 
+TEST_F(TileRendererSourceTest, AddedSurfacesFollowTheFirstInTheirColours) {
+    auto s = open();
+    ASSERT_TRUE(s);
+    const ViewState v = view(*s);
+    ViewState two = v;
+    // A surface inside the torus's shell (a higher isovalue than the slider's), and one outside.
+    const double top = s->info().valueMax;
+    two.surfaces = {{0.5 * (v.isovalue + top), {0.2, 0.4, 1.0}}, {0.5 * v.isovalue, {0.1, 0.9, 0.3}}};
+    const render::FrameSpec spec = TileRendererSource::fromView(two);
+    ASSERT_EQ(spec.surfaces.size(), 3u);
+    EXPECT_EQ(spec.surfaces[0].isovalue, v.isovalue);
+    EXPECT_EQ(spec.surfaces[1].isovalue, two.surfaces[0].isovalue);
+    EXPECT_EQ(spec.surfaces[2].color, render::Vec3(0.1, 0.9, 0.3));
+    EXPECT_GT(meanAbsDiff(render(*s, v), render(*s, two)), 0.05);
+    ViewState recoloured = two;
+    recoloured.surfaces[1].color = {1.0, 0.1, 0.1};
+    EXPECT_GT(meanAbsDiff(render(*s, two), render(*s, recoloured)), 0.05);
+    // MIP and DVR do not draw surfaces: the same frames with or without them.
+    ViewState dvr = v, dvrTwo = two;
+    dvr.mode = dvrTwo.mode = RenderMode::kDvr;
+    EXPECT_EQ(render(*s, dvr).rgb, render(*s, dvrTwo).rgb);
+}
+
 TEST_F(TileRendererSourceTest, SameImageForAnyThreadCount) {
     auto one = open(1), three = open(3);
     ASSERT_TRUE(one && three);

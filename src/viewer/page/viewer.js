@@ -28,7 +28,7 @@
     raf: 0, pendingInteracting: false,
     framesShown: 0, lastDrawnFrame: 0, lastFrame: null, shownTimes: [], bytesWindow: [],
     lastStats: null, statsCount: 0, history: [], snapshotPending: false,
-    recording: null, frameLog: [], errors: [],
+    recording: null, frameLog: [], errors: [], sceneWaits: new Map(),
   };
   // For tests and the curious: read-only view of what the page has seen.
   window.vmdsmViewer = {
@@ -117,6 +117,10 @@
     try { m = JSON.parse(text); } catch (e) { return; }
     if (m.type === 'hello') onHello(m);
     else if (m.type === 'stats') onStats(m);
+    else if (m.type === 'scene') {
+      const w = S.sceneWaits.get(m.seq);
+      if (w) { S.sceneWaits.delete(m.seq); w(m.scene); }
+    }
     else if (m.type === 'error') {
       S.errors.push(m.message);
       toast(m.message);
@@ -178,6 +182,7 @@
     // A view kept across a reconnect must still fit this server's limits.
     S.view.isovalue = Math.min(d.valueMax, Math.max(d.valueMin, S.view.isovalue));
     S.view.timestep = Math.min(Math.max(0, d.timesteps - 1), S.view.timestep);
+    for (const f of S.view.surfaces) f.isovalue = clamp(f.isovalue, d.valueMin, d.valueMax);
     // The renderer's colour maps, sent by the server (the page keeps no list of its own).
     S.colormaps = new Map((m.colormaps || []).map((c) => [c.name, c.points]));
     const sel = $('tfMap');
@@ -381,6 +386,8 @@
       $(id).parentElement.classList.toggle('inapplicable', !iso);
     }
     $('histWrap').style.opacity = iso ? '1' : '0.45';
+    $('surfSection').style.opacity = iso ? '1' : '0.45';
+    syncSurfaces();
     $('tfSection').classList.toggle('hidden', iso);
     $('dvrSection').classList.toggle('hidden', v.mode !== 'dvr');
     $('tfMap').value = v.transfer_function.colormap;
@@ -487,6 +494,78 @@
     setWindow(S.hello.dataset.valueMin, S.hello.dataset.valueMax, false);
   });
 
+  // ---------------------------------------------------------------- surfaces
+  // The first surface is the slider's (view.isovalue); the added ones (view.surfaces, at most 7)
+  // each have a colour, an isovalue slider and a remove button. Colours are the renderer's
+  // linear RGB in [0, 1], shown through the colour input's hex.
+  const surfPalette = [[0.36, 0.62, 0.95], [0.45, 0.85, 0.45], [0.92, 0.42, 0.62], [0.95, 0.85, 0.35],
+                       [0.55, 0.45, 0.95], [0.35, 0.85, 0.85], [0.95, 0.55, 0.35]];
+  const toHex = (c) => '#' + c.map((v) => Math.round(clamp(v, 0, 1) * 255).toString(16).padStart(2, '0')).join('');
+  const fromHex = (h) => [1, 3, 5].map((i) => +(parseInt(h.slice(i, i + 2), 16) / 255).toFixed(4));
+  const MAX_ADDED = 7;
+  function syncSurfaces() {
+    const list = $('surfList');
+    const fs = S.view.surfaces;
+    const d = S.hello ? S.hello.dataset : { valueMin: 0, valueMax: 1 };
+    while (list.children.length > fs.length) list.lastChild.remove();
+    while (list.children.length < fs.length) {
+      const row = document.createElement('div');
+      row.className = 'surf';
+      const col = document.createElement('input');
+      col.type = 'color';
+      col.setAttribute('aria-label', 'Surface colour');
+      const iso = document.createElement('input');
+      iso.type = 'range';
+      iso.setAttribute('aria-label', 'Surface isovalue');
+      const out = document.createElement('output');
+      const rm = document.createElement('button');
+      rm.className = 'btn';
+      rm.textContent = '×';
+      rm.title = 'remove this surface';
+      row.append(col, iso, out, rm);
+      list.append(row);
+      const index = () => [...list.children].indexOf(row);
+      col.addEventListener('input', () => {
+        S.view.surfaces[index()].color = fromHex(col.value);
+        drawHistogram();
+        requestSend(false);
+      });
+      iso.addEventListener('input', () => {
+        const f = S.view.surfaces[index()];
+        f.isovalue = Number(iso.value);
+        out.textContent = fmtIso(f.isovalue);
+        drawHistogram();
+        requestSend(true);
+      });
+      iso.addEventListener('change', () => requestSend(false));
+      rm.addEventListener('click', () => {
+        S.view.surfaces.splice(index(), 1);
+        syncControls();
+        requestSend(false);
+      });
+    }
+    fs.forEach((f, i) => {
+      const [col, iso, out] = list.children[i].children;
+      if (document.activeElement !== col) col.value = toHex(f.color);
+      iso.min = d.valueMin;
+      iso.max = d.valueMax;
+      iso.step = (d.valueMax - d.valueMin) / 1000 || 'any';
+      if (document.activeElement !== iso) iso.value = f.isovalue;
+      out.textContent = fmtIso(f.isovalue);
+    });
+    $('addSurface').disabled = fs.length >= MAX_ADDED;
+  }
+  $('addSurface').addEventListener('click', () => {
+    if (!S.view || !S.hello || S.view.surfaces.length >= MAX_ADDED) return;
+    const d = S.hello.dataset;
+    // Halfway from the last surface's isovalue to the top of the data range.
+    const last = S.view.surfaces.length ? S.view.surfaces[S.view.surfaces.length - 1].isovalue : S.view.isovalue;
+    const iso = +(last + 0.5 * (d.valueMax - last)).toFixed(6);
+    S.view.surfaces.push({ isovalue: clamp(iso, d.valueMin, d.valueMax), color: surfPalette[S.view.surfaces.length % surfPalette.length].slice() });
+    syncControls();
+    requestSend(false);
+  });
+
   // ---------------------------------------------------------------- histogram
   function drawHistogram() {
     const c = $('hist');
@@ -514,6 +593,18 @@
       const bh = max > 0 ? Math.log1p(counts[i]) / max * (h - pad) : 0;
       g.fillStyle = x0 >= isoX ? gradHi : grad;
       g.fillRect(x0, h - bh, Math.max(1, x1 - x0), bh);
+    }
+    // A marker per added surface, in its colour.
+    if (S.view) {
+      for (const f of S.view.surfaces) {
+        const x = (f.isovalue - d.valueMin) / ((d.valueMax - d.valueMin) || 1) * w;
+        g.fillStyle = toHex(f.color);
+        g.fillRect(Math.round(x) - dpr, 0, 2 * dpr, h);
+        g.beginPath();
+        g.moveTo(x - 4 * dpr, 0); g.lineTo(x + 4 * dpr, 0); g.lineTo(x, 5 * dpr);
+        g.closePath();
+        g.fill();
+      }
     }
     if (isoX >= 0) {
       g.fillStyle = '#fff';
@@ -847,7 +938,8 @@
   $('record').addEventListener('click', () => {
     if (!S.view) return;
     if (!S.recording) {
-      S.recording = { start: performance.now(), created: new Date().toISOString(), frames: [], width: S.view.width, height: S.view.height };
+      S.recording = { start: performance.now(), created: new Date().toISOString(), frames: [], width: S.view.width, height: S.view.height,
+                      view: clone(S.view) };
       $('record').classList.add('on');
       $('recordLabel').textContent = 'Stop';
       recordFrame();
@@ -857,16 +949,28 @@
     S.recording = null;
     $('record').classList.remove('on');
     $('recordLabel').textContent = 'Record';
-    const session = {
-      format: 'vmdsm-session', version: 1,
-      dataset: S.hello ? S.hello.dataset.name : '',
-      created: r.created, source: 'vmdsm view',
-      width: r.width, height: r.height,
-      frames: r.frames,
-    };
-    const name = `session-${stamp()}.json`;
-    download(new Blob([JSON.stringify(session, null, 1)], { type: 'application/json' }), name);
-    $('recInfo').textContent = `saved ${r.frames.length} frames to ${name}`;
+    // The look of the recording (its view when Record was pressed) as the server writes it into
+    // a scene file: `vmdsm session` replays the recording with it (docs/viewer.md).
+    const seq = ++S.seq;
+    const got = new Promise((resolve) => {
+      S.sceneWaits.set(seq, resolve);
+      setTimeout(() => { if (S.sceneWaits.delete(seq)) resolve(null); }, 5000);
+    });
+    send(Object.assign({ type: 'scene', seq }, r.view));
+    got.then((scene) => {
+      const session = {
+        format: 'vmdsm-session', version: 1,
+        dataset: S.hello ? S.hello.dataset.name : '',
+        created: r.created, source: 'vmdsm view',
+        width: r.width, height: r.height,
+        scene,
+        frames: r.frames,
+      };
+      if (!scene) toast('the server sent no scene: the recording has camera, isovalue and timestep only');
+      const name = `session-${stamp()}.json`;
+      download(new Blob([JSON.stringify(session, null, 1)], { type: 'application/json' }), name);
+      $('recInfo').textContent = `saved ${r.frames.length} frames to ${name}`;
+    });
   });
 
   $('save').addEventListener('click', () => {

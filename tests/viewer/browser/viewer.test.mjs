@@ -367,6 +367,59 @@ try {
   const errs = (await V('errors')).slice(errorsBefore);
   check(errs.length === 0, 'no error arrived while switching and editing', errs.join(' | '));
 
+  // ---------------------------------------------------------------- surfaces
+  // Add a surface (a marker appears on the histogram), recolour it, then DVR and MIP ignore it
+  // with no error, and the isosurface shows it again; remove it.
+  const surfErrs0 = (await V('errors')).length;
+  const isoNoSurf = await thumb();
+  const histInk = () => page.evaluate(() => {
+    const c = document.getElementById('hist');
+    const d = c.getContext('2d').getImageData(0, 0, c.width, 3).data;
+    let n = 0;
+    for (let i = 0; i < d.length; i += 4) if (d[i + 3] > 0) n++;
+    return n;  // the markers' heads in the top rows
+  });
+  const ink0 = await histInk();
+  seq = await V('seq');
+  await page.click('#addSurface');
+  await waitFinal(seq + 1, 'a surface added');
+  let vs = await V('view');
+  check(vs.surfaces.length === 1 && vs.surfaces[0].isovalue > vs.isovalue, 'Add surface adds one above the slider\'s', JSON.stringify(vs.surfaces));
+  check((await histInk()) > ink0, 'the histogram shows a marker for it', `${ink0} → ${await histInk()} pixels`);
+  // Move it below the slider's isovalue, where it is the outer surface and shows.
+  seq = await V('seq');
+  await page.evaluate((iso) => {
+    const r = document.querySelector('#surfList .surf input[type=range]');
+    r.value = String(iso); r.dispatchEvent(new Event('input')); r.dispatchEvent(new Event('change'));
+  }, vs.isovalue * 0.6);
+  await waitFinal(seq + 1, 'the added surface moved');
+  vs = await V('view');
+  const tOuter = await thumb();
+  check(Math.abs(vs.surfaces[0].isovalue - (await V('view')).isovalue * 0.6) < 1 && diff(isoNoSurf, tOuter) > 0.5,
+        'its isovalue slider moves it and the frame shows it', `iso ${vs.surfaces[0].isovalue.toFixed(1)}, mean |Δ| ${diff(isoNoSurf, tOuter).toFixed(2)}`);
+  seq = await V('seq');
+  await page.evaluate(() => {
+    const c = document.querySelector('#surfList .surf input[type=color]');
+    c.value = '#ff2020'; c.dispatchEvent(new Event('input'));
+  });
+  await waitFinal(seq + 1, 'the added surface recoloured');
+  vs = await V('view');
+  const tRed = await thumb();
+  check(vs.surfaces[0].color[0] === 1 && diff(tOuter, tRed) > 0.3, 'its colour changes the frame',
+        `${JSON.stringify(vs.surfaces[0].color)}, mean |Δ| ${diff(tOuter, tRed).toFixed(2)}`);
+  for (const m of ['dvr', 'mip', 'iso']) {
+    seq = await V('seq');
+    await page.click(`#mode button[data-v="${m}"]`);
+    await waitFinal(seq + 1, `${m} with an added surface`);
+  }
+  check(diff(tRed, await thumb()) < 0.5, 'DVR, MIP and back: the same isosurface picture with the added surface');
+  seq = await V('seq');
+  await page.click('#surfList .surf button');
+  await waitFinal(seq + 1, 'the added surface removed');
+  check((await V('view')).surfaces.length === 0 && diff(isoNoSurf, await thumb()) < 0.5, 'removing it gives the frame without it back');
+  const surfErrs = (await V('errors')).slice(surfErrs0);
+  check(surfErrs.length === 0, 'no error arrived while adding, editing and removing surfaces', surfErrs.join(' | '));
+
   // ---------------------------------------------------------------- zoom with the wheel
   seq = await V('seq');
   const dist = (c) => Math.hypot(c.eye[0] - c.target[0], c.eye[1] - c.target[1], c.eye[2] - c.target[2]);
@@ -435,12 +488,31 @@ try {
   // session parser (what `vmdsm session` replays), so the two cannot drift apart unnoticed.
   if (args.sample) {
     const sample = JSON.parse(readFileSync(args.sample, 'utf8'));
-    const keys = (o) => Object.keys(o).sort().join(',');
+    // The scene (the recording's look, for the replay) came after the sample was recorded.
+    const keys = (o) => Object.keys(o).filter((k) => k !== 'scene').sort().join(',');
     check(keys(session) === keys(sample) && keys(session.frames[0]) === keys(sample.frames[0]) &&
           keys(session.frames[0].camera) === keys(sample.frames[0].camera),
           'the recording has the keys of the sample the session parser is tested with',
           `${keys(session)} / ${keys(session.frames[0])}`);
   }
+
+  // The recording carries its look as a scene file, and `vmdsm session` replays it with it.
+  const vNow = await V('view');
+  const sc = session.scene;
+  check(sc && sc.mode === 'isosurface' && JSON.stringify(sc.transfer_function) === JSON.stringify(vNow.transfer_function) &&
+        JSON.stringify(sc.dvr.window) === JSON.stringify(vNow.dvr.window) && sc.dvr.method === vNow.dvr.method &&
+        Array.isArray(sc.lights) && sc.surfaces.length === 1 + vNow.surfaces.length,
+        'the recording carries its look: mode, transfer function, DVR settings, surfaces, lights',
+        sc ? JSON.stringify({ mode: sc.mode, tf: sc.transfer_function, dvr: sc.dvr }) : 'no scene');
+  const replayOut = join(userDataDir, 'replay.png');
+  const replay = await new Promise((resolve) => {
+    const p = spawn(vmdsmPath, ['session', '--dataset', dataset, '--session', sessPath, '--width', '96', '--height', '72',
+                                '-o', replayOut, '-q'], { stdio: ['ignore', 'pipe', 'pipe'] });
+    let err = '';
+    p.stderr.on('data', (d) => { err += d; });
+    p.on('exit', (code) => resolve({ code, err }));
+  });
+  check(replay.code === 0, 'vmdsm session replays the recording with its scene', replay.err.trim().split('\n').slice(-2).join(' | '));
 
   // ---------------------------------------------------------------- nothing from the network, no errors
   const foreign = requests.filter((r) => !r.startsWith(base) && !r.startsWith('blob:') && !r.startsWith('data:'));
