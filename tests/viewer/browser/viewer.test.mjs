@@ -274,26 +274,27 @@ try {
 
   const tb = await page.locator('#tf').boundingBox();
   const nPoints0 = (await tfState()).opacity.length;
-  // Add a point high up at 80% of the canvas (inside the window: the data range at first).
+  // Add a point low down at 80% of the canvas (inside the window: the data range at first), far
+  // below the ramp there, so that the change shows on any data set.
   seq = await V('seq');
-  await page.mouse.click(tb.x + tb.width * 0.8, tb.y + tb.height * 0.25);
+  await page.mouse.click(tb.x + tb.width * 0.8, tb.y + tb.height * 0.85);
   await waitFinal(seq + 1, 'a transfer-function point added');
   let tf1 = await tfState();
   check(tf1.opacity.length === nPoints0 + 1, 'a click adds a control point', `${nPoints0} → ${tf1.opacity.length}`);
   const added = tf1.opacity.findIndex((p) => Math.abs(p[0] - 0.8) < 0.03);
-  check(added > 0 && tf1.opacity[added][1] > 0.6, 'where the click was', JSON.stringify(tf1.opacity));
+  check(added > 0 && tf1.opacity[added][1] < 0.25, 'where the click was', JSON.stringify(tf1.opacity));
   const tAdded = await thumb();
   check(diff(dvrT, tAdded) > 0.3, 'and changes the frame', `mean |Δ| ${diff(dvrT, tAdded).toFixed(2)}`);
-  // Drag it down.
-  const [px, py] = [tb.x + tb.width * tf1.opacity[added][0], tb.y + tb.height * 0.25];
+  // Drag it up.
+  const [px, py] = [tb.x + tb.width * tf1.opacity[added][0], tb.y + tb.height * 0.85];
   seq = await V('seq');
   await page.mouse.move(px, py);
   await page.mouse.down();
-  for (let i = 1; i <= 6; i++) { await page.mouse.move(px, py + i * tb.height * 0.1); await sleep(20); }
+  for (let i = 1; i <= 6; i++) { await page.mouse.move(px, py - i * tb.height * 0.1); await sleep(20); }
   await page.mouse.up();
   await waitFinal(seq + 1, 'a transfer-function point dragged');
   const tf2 = await tfState();
-  check(tf2.opacity.length === tf1.opacity.length && tf2.opacity[added][1] < tf1.opacity[added][1] - 0.3,
+  check(tf2.opacity.length === tf1.opacity.length && tf2.opacity[added][1] > tf1.opacity[added][1] + 0.3,
         'dragging moves the point', `${tf1.opacity[added][1]} → ${tf2.opacity[added][1]}`);
   const tDragged = await thumb();
   check(diff(tAdded, tDragged) > 0.3, 'and changes the frame', `mean |Δ| ${diff(tAdded, tDragged).toFixed(2)}`);
@@ -533,6 +534,13 @@ try {
     await page.mouse.up();
     await page.mouse.wheel(0, -90);
     await waitFinal((await V('pictureSeq')), 'screenshot settle');
+    // DVR, so that the transfer-function editor over the histogram is on the page too.
+    seq = await V('seq');
+    await page.click('#mode button[data-v="dvr"]');
+    await waitFinal(seq + 1, 'screenshot in DVR');
+    const sv = await V('view');
+    console.log(`     screenshot view: mode ${sv.mode}, transfer function ${JSON.stringify(sv.transfer_function)}, ` +
+                `dvr ${JSON.stringify(sv.dvr)}, frame ${JSON.stringify(await V('lastFrame'))}`);
     await sleep(1500);  // a second of plots
     await page.evaluate(() => { document.getElementById('panel').scrollTop = 0; });
     await page.screenshot({ path: args.screenshot });
