@@ -18,7 +18,7 @@ uint64_t axisOffset(uint64_t c, uint64_t n, uint64_t m, uint64_t o, int axis) {
 
 }  // namespace
 
-Result<BrickLayout> BrickLayout::create(Dims3 dims, VoxelType type, BrickShape shape) {
+Status BrickLayout::checkLimits(Dims3 dims, BrickShape shape) {
     static const char* kAxis[3] = {"x", "y", "z"};
     for (int a = 0; a < 3; ++a) {
         if (dims[a] == 0) return fail("dimension ", kAxis[a], " is 0");
@@ -32,7 +32,11 @@ Result<BrickLayout> BrickLayout::create(Dims3 dims, VoxelType type, BrickShape s
     for (uint32_t f : {shape.n, shape.m, shape.o})
         if (f < 1 || f > 64) return fail("brick factor ", f, " outside 1..64");
     if (shape.edge() > 256) return fail("level-3 brick edge ", shape.edge(), " exceeds 256 voxels");
+    return {};
+}
 
+Result<BrickLayout> BrickLayout::create(Dims3 dims, VoxelType type, BrickShape shape) {
+    VMDSM_TRY(checkLimits(dims, shape));
     BrickLayout l;
     l.dims_ = dims;
     l.type_ = type;

@@ -43,6 +43,10 @@ public:
     // Checks dims (each ≥ 1, ≤ kMaxDim, product ≤ kMaxVoxels) and the shape (each factor
     // 1..64, edge ≤ 256) and reports which is wrong.
     static Result<BrickLayout> create(Dims3 dims, VoxelType type, BrickShape shape = {});
+    // The same checks without building anything (create() builds tables of paddedDims()
+    // entries per axis: millions for a huge claim): what a header's dims are checked with
+    // before the file is known to hold them.
+    static Status checkLimits(Dims3 dims, BrickShape shape = {});
 
     const Dims3& dims() const { return dims_; }
     const Dims3& paddedDims() const { return padded_; }

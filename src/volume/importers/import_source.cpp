@@ -187,9 +187,11 @@ Status validateSource(const ImportSource& s) {
         if (s.dims[a] == 0) return fail(who, ": dimension ", kAxis[a], " is 0");
     auto bytes = checkedVolumeBytes(s.dims, sampleSize(s.sampleType));
     if (!bytes) return fail(who, ": ", bytes.message());
-    // BrickLayout's own limits, checked here so the message names the file.
-    auto layout = BrickLayout::create(s.dims, s.voxelType(), BrickShape{1, 1, 1});
-    if (!layout) return fail(who, ": ", layout.message());
+    // BrickLayout's own limits, checked here so the message names the file. Arithmetic only:
+    // building a layout would make per-axis tables as long as the dims, millions of entries
+    // for a header of a few bytes, before the file is known to hold such a volume.
+    if (Status lim = BrickLayout::checkLimits(s.dims, BrickShape{1, 1, 1}); !lim)
+        return fail(who, ": ", lim.message());
     for (int a = 0; a < 3; ++a)
         if (!std::isfinite(s.spacing[a]) || s.spacing[a] <= 0)
             return fail(who, ": spacing along ", kAxis[a], " is ", s.spacing[a],
