@@ -35,6 +35,14 @@ Status BrickLayout::checkLimits(Dims3 dims, BrickShape shape) {
     return {};
 }
 
+uint64_t BrickLayout::totalBytesFor(Dims3 dims, VoxelType type, BrickShape shape) {
+    // As create() pads: whole level-3 bricks per axis.
+    const uint64_t e = shape.edge();
+    uint64_t voxels = 1;
+    for (int a = 0; a < 3; ++a) voxels *= (dims[a] + e - 1) / e * e;
+    return voxels * voxelSize(type);
+}
+
 Result<BrickLayout> BrickLayout::create(Dims3 dims, VoxelType type, BrickShape shape) {
     VMDSM_TRY(checkLimits(dims, shape));
     BrickLayout l;

@@ -47,6 +47,9 @@ public:
     // entries per axis: millions for a huge claim): what a header's dims are checked with
     // before the file is known to hold them.
     static Status checkLimits(Dims3 dims, BrickShape shape = {});
+    // totalBytes() of the layout create() would build, without building it (dims and shape
+    // must pass checkLimits; the product then fits 64 bits).
+    static uint64_t totalBytesFor(Dims3 dims, VoxelType type, BrickShape shape = {});
 
     const Dims3& dims() const { return dims_; }
     const Dims3& paddedDims() const { return padded_; }

@@ -143,17 +143,20 @@ Result<VolumeHeader> VolumeHeader::fromJson(const json& j, const std::string& pa
         h.valueScale = *v;
     }
 
-    auto layout = h.layout();
-    if (!layout) return fail(path, ": header field 'dims' or 'bricking': ", layout.message());
+    // Arithmetic only: a layout's tables are as long as the dims, which the file is not yet
+    // known to hold (a 4 KB header claiming 16e6 voxels a side would cost seconds).
+    if (Status lim = BrickLayout::checkLimits(h.dims, h.shape); !lim)
+        return fail(path, ": header field 'dims' or 'bricking': ", lim.message());
+    const uint64_t totalBytes = BrickLayout::totalBytesFor(h.dims, h.voxelType, h.shape);
     if (h.macrocell.cellsPerMacrocell < 1 || h.macrocell.cellsPerMacrocell > 1024 ||
         h.macrocell.group < 2 || h.macrocell.group > 64)
         return fail(path, ": header field 'macrocells' has bad parameters");
     if (h.dataOffset % kPageAlign || h.dataOffset < 16)
         return fail(path, ": header field 'data_offset' = ", h.dataOffset,
                     " is not page-aligned");
-    if (h.dataBytes != layout->totalBytes())
+    if (h.dataBytes != totalBytes)
         return fail(path, ": header field 'data_bytes' = ", h.dataBytes, " but dims and bricking ",
-                    "need ", layout->totalBytes());
+                    "need ", totalBytes);
     if (h.macrocellOffset < h.dataOffset + h.dataBytes || h.macrocellOffset % kPageAlign)
         return fail(path, ": header field 'macrocells.offset' is inconsistent");
     if (h.fileBytes != h.macrocellOffset + h.macrocellBytes)

@@ -74,3 +74,25 @@ TEST(ValidateSource, DimsBeyondBrickLayoutsLimitsAreRefusedNamingTheFile) {
 
 }  // namespace
 }  // namespace vmdsm::volume
+
+namespace vmdsm::volume {
+namespace {
+
+// An HDF5 file whose root group (an old-style symbol table) has a corrupt local heap: libhdf5
+// 1.10 crashed (SEGV) reading it inside H5Ovisit, and in H5Lexists too, found by the import_hdf5
+// fuzz harness. The importer checks each group before it reads its links and refuses the file.
+TEST(ValidateSource, AnHdf5FileWithACorruptGroupIsRefusedNotACrash) {
+    TempDir dir;
+    const std::string bytes = readFile(std::string(VMDSM_SOURCE_DIR) +
+                                       "/tests/fuzz/corpus/import_hdf5/crash-corrupt-group-heap");
+    ASSERT_GT(bytes.size(), 1000u);
+    writeFile(dir.file("corrupt.h5"), bytes);
+    for (const std::string& name : {dir.file("corrupt.h5"), dir.file("corrupt.h5") + ":/volume"}) {
+        auto src = importVolume(name, InputFormat::kHdf5, std::nullopt, ImportOptions{});
+        ASSERT_FALSE(src.ok()) << name;
+        EXPECT_NE(src.message().find("corrupt HDF5 file"), std::string::npos) << src.message();
+    }
+}
+
+}  // namespace
+}  // namespace vmdsm::volume

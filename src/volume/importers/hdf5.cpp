@@ -121,22 +121,67 @@ struct DatasetList {
     std::vector<std::string> all, threeD;
 };
 
-herr_t visit(hid_t obj, const char* name, const H5O_info_t* info, void* user) {
-    if (info->type != H5O_TYPE_DATASET) return 0;
-    auto* l = static_cast<DatasetList*>(user);
-    const std::string n = std::string("/") + name;
-    l->all.push_back(n);
-    Id d(H5Dopen2(obj, name, H5P_DEFAULT), H5Dclose);
+// A group whose own info libhdf5 cannot read is corrupt. Checked before any of its links is
+// looked up or iterated: libhdf5 1.10 reads an old-style group's local heap unchecked there, and
+// a corrupt one crashed it (SEGV inside H5Ovisit, the import_hdf5 fuzz input
+// corpus/import_hdf5/crash-corrupt-group-heap), where H5Gget_info fails cleanly on that file.
+// Not every corruption is found this way: libhdf5 itself does not validate what it reads.
+Status checkGroup(hid_t loc, const char* path, const std::string& file) {
+    H5G_info_t gi;
+    if (H5Gget_info_by_name(loc, path, &gi, H5P_DEFAULT) < 0)
+        return fail(file, ": corrupt HDF5 file: cannot read group ", path, ": ", h5Error());
+    return {};
+}
+
+struct Walk {
+    DatasetList* list;
+    std::vector<haddr_t> seen;  // groups visited (hard links can make cycles)
+    int depth = 0;
+    bool stop = false;
+};
+
+herr_t walkLink(hid_t group, const char* name, const H5L_info_t* link, void* user);
+
+// Lists the datasets under `group` (at `prefix`, "" for the root), depth first in name order,
+// as H5Ovisit did, but checking every group before its links are read (checkGroup).
+void walkGroup(hid_t group, const std::string& prefix, Walk& w) {
+    H5G_info_t gi;
+    if (H5Gget_info(group, &gi) < 0 || w.depth > 64) return;  // corrupt or absurd: not listed
+    ++w.depth;
+    std::pair<Walk*, const std::string*> ctx{&w, &prefix};
+    hsize_t idx = 0;
+    H5Literate(group, H5_INDEX_NAME, H5_ITER_NATIVE, &idx, walkLink, &ctx);
+    --w.depth;
+}
+
+herr_t walkLink(hid_t group, const char* name, const H5L_info_t* link, void* user) {
+    auto& [w, prefix] = *static_cast<std::pair<Walk*, const std::string*>*>(user);
+    if (link->type != H5L_TYPE_HARD) return 0;  // soft and external links are not followed
+    H5O_info_t info;
+    if (H5Oget_info_by_name2(group, name, &info, H5O_INFO_BASIC, H5P_DEFAULT) < 0) return 0;
+    const std::string n = *prefix + "/" + name;
+    if (info.type == H5O_TYPE_GROUP) {
+        if (std::find(w->seen.begin(), w->seen.end(), info.addr) != w->seen.end()) return 0;
+        w->seen.push_back(info.addr);
+        Id g(H5Gopen2(group, name, H5P_DEFAULT), H5Gclose);
+        if (g.ok()) walkGroup(g.get(), n, *w);
+        return w->stop ? 1 : 0;
+    }
+    if (info.type != H5O_TYPE_DATASET) return 0;
+    w->list->all.push_back(n);
+    Id d(H5Dopen2(group, name, H5P_DEFAULT), H5Dclose);
     if (d.ok()) {
         Id sp(H5Dget_space(d.get()), H5Sclose);
-        if (sp.ok() && H5Sget_simple_extent_ndims(sp.get()) == 3) l->threeD.push_back(n);
+        if (sp.ok() && H5Sget_simple_extent_ndims(sp.get()) == 3) w->list->threeD.push_back(n);
     }
-    return l->all.size() < 1000 ? 0 : 1;  // enough to list
+    w->stop = w->list->all.size() >= 1000;  // enough to list
+    return w->stop ? 1 : 0;
 }
 
 DatasetList listDatasets(hid_t file) {
     DatasetList l;
-    H5Ovisit2(file, H5_INDEX_NAME, H5_ITER_NATIVE, visit, &l, H5O_INFO_BASIC);
+    Walk w{&l, {}, 0, false};
+    walkGroup(file, "", w);
     H5Eclear2(H5E_DEFAULT);
     return l;
 }
@@ -254,6 +299,7 @@ Result<ImportSource> importHdf5(const std::string& pathArg, const std::string& d
     }
     Id f(H5Fopen(file.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose);
     if (!f.ok()) return fail(file, ": cannot open as HDF5: ", h5Error());
+    VMDSM_TRY(checkGroup(f.get(), "/", file));
 
     if (dataset.empty()) {
         const DatasetList l = listDatasets(f.get());
@@ -268,6 +314,9 @@ Result<ImportSource> importHdf5(const std::string& pathArg, const std::string& d
     for (size_t at = 1; at <= dataset.size(); ++at) {
         if (at != dataset.size() && dataset[at] != '/') continue;
         const std::string prefix = dataset.substr(0, at);
+        // Its group is checked before the link is looked up in it (checkGroup); the root was.
+        if (const size_t slash = prefix.rfind('/'); slash > 0)
+            VMDSM_TRY(checkGroup(f.get(), prefix.substr(0, slash).c_str(), file));
         const htri_t e = H5Lexists(f.get(), prefix.c_str(), H5P_DEFAULT);
         if (e <= 0) {
             H5Eclear2(H5E_DEFAULT);

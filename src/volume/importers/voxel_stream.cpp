@@ -12,6 +12,7 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <memory>
 #include <vector>
 
 #include "base/fd_io.h"
@@ -23,6 +24,7 @@ namespace {
 
 constexpr uint64_t kMaxPread = uint64_t(64) << 20;   // one pread at most
 constexpr uint64_t kInflateChunk = uint64_t(1) << 20;  // compressed input per refill
+constexpr uint64_t kAsciiChunk = uint64_t(1) << 20;    // ASCII text per read
 
 class Fd {
 public:
@@ -70,9 +72,19 @@ private:
 class InflateSource final : public ByteSource {
 public:
     InflateSource(std::string path, int fd, uint64_t pos)
-        : path_(std::move(path)), fd_(fd), pos_(pos), start_(pos), in_(kInflateChunk) {
+        : path_(std::move(path)), fd_(fd), pos_(pos), start_(pos) {
         ::posix_fadvise(fd, off_t(pos), 0, POSIX_FADV_SEQUENTIAL);
         std::memset(&zs_, 0, sizeof zs_);
+        // The input buffer by what the file holds after `pos`: a header of a few hundred bytes
+        // read through gzip (a .nii.gz's) used to allocate and zero a whole chunk, most of the
+        // cost of reading it. Uninitialised: pread fills what is used.
+        struct stat st {};
+        inSize_ = kInflateChunk;
+        if (::fstat(fd, &st) == 0 && S_ISREG(st.st_mode)) {
+            fileSize_ = uint64_t(st.st_size);
+            inSize_ = fileSize_ > pos ? std::min<uint64_t>(kInflateChunk, fileSize_ - pos) : 1;
+        }
+        in_ = std::make_unique_for_overwrite<Bytef[]>(inSize_);
     }
     ~InflateSource() override {
         if (init_) ::inflateEnd(&zs_);
@@ -134,11 +146,11 @@ private:
             struct stat st {};
             if (::fstat(fd_.get(), &st) == 0) fileSize_ = uint64_t(st.st_size);
         }
-        auto r = base::preadSome(fd_.get(), in_.data(), in_.size(), pos_, path_);
+        auto r = base::preadSome(fd_.get(), in_.get(), inSize_, pos_, path_);
         if (!r) return r.error();
         if (*r == 0) fileEof_ = true;
         pos_ += *r;
-        zs_.next_in = in_.data();
+        zs_.next_in = in_.get();
         zs_.avail_in = uInt(*r);
         return {};
     }
@@ -147,7 +159,8 @@ private:
     Fd fd_;
     uint64_t pos_, start_;
     uint64_t fileSize_ = 0;
-    std::vector<Bytef> in_;
+    uint64_t inSize_ = 0;
+    std::unique_ptr<Bytef[]> in_;
     z_stream zs_;
     bool init_ = false, fileEof_ = false, ended_ = false, streamStarted_ = false;
     uint64_t produced_ = 0, trailing_ = 0;
@@ -158,7 +171,10 @@ private:
 class AsciiSource final : public ByteSource {
 public:
     AsciiSource(std::string path, std::unique_ptr<ByteSource> in, SampleType type)
-        : path_(std::move(path)), in_(std::move(in)), type_(type), buf_(1 << 20) {}
+        : path_(std::move(path)),
+          in_(std::move(in)),
+          type_(type),
+          buf_(std::make_unique_for_overwrite<uint8_t[]>(kAsciiChunk)) {}
 
     Result<uint64_t> readSome(void* dst, uint64_t n) override {
         const size_t sz = sampleSize(type_);
@@ -188,7 +204,7 @@ private:
         std::string tok;
         for (;;) {
             if (pos_ == len_) {
-                auto r = in_->readSome(buf_.data(), buf_.size());
+                auto r = in_->readSome(buf_.get(), kAsciiChunk);
                 if (!r) return r.error();
                 len_ = *r;
                 pos_ = 0;
@@ -258,7 +274,9 @@ private:
     std::string path_;
     std::unique_ptr<ByteSource> in_;
     SampleType type_;
-    std::vector<uint8_t> buf_;
+    // Uninitialised (a small file fills a few bytes of it; zeroing it was most of the cost of
+    // reading one).
+    std::unique_ptr<uint8_t[]> buf_;
     uint64_t pos_ = 0, len_ = 0, values_ = 0;
 };
 
@@ -367,10 +385,11 @@ Status VoxelStream::finish() {
     }
     if (s_.compression == Compression::kNone) return {};  // size checked up front
     // Read the rest of the stream: checks the gzip CRC and finds extra data.
-    std::vector<uint8_t> scratch(1 << 20);
+    constexpr uint64_t kScratch = uint64_t(1) << 20;
+    auto scratch = std::make_unique_for_overwrite<uint8_t[]>(kScratch);  // not zeroed: written
     uint64_t extra = 0;
     for (;;) {
-        auto r = src_->readSome(scratch.data(), scratch.size());
+        auto r = src_->readSome(scratch.get(), kScratch);
         if (!r) return r.error();
         if (*r == 0) break;
         extra += *r;
