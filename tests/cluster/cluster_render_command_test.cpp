@@ -8,6 +8,7 @@
 //   * a rank that never starts is named with its host-file address; Ctrl-C leaves no
 //     process, no shared-memory file and no temporary file behind.
 // Images are compared as EXR (float RGB), exactly.
+#include <gtest/gtest-spi.h>
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -449,6 +450,7 @@ TEST_F(ClusterCommand, ARankThatNeverStartsIsNamedWithItsAddress) {
 
 TEST_F(ClusterCommand, CtrlCLeavesNoProcessSharedMemoryOrTemporaryFile) {
     const std::string tag = "ctrlc-files-" + std::to_string(getpid());
+    const auto shmBefore = vmdsm::testutil::snapshotSharedMemory();
     const fs::path frames = dir_ / tag;
     // Every process of the run gets a temporary directory of its own (TMPDIR): it must be empty
     // afterwards.
@@ -470,11 +472,33 @@ TEST_F(ClusterCommand, CtrlCLeavesNoProcessSharedMemoryOrTemporaryFile) {
             std::chrono::seconds(40), std::chrono::milliseconds(20));
     });
     EXPECT_EQ(r.status, 128 + SIGINT) << r.output;
-    vmdsm::testutil::expectNoProcessOrSharedMemoryLeft(tag);
+    vmdsm::testutil::expectNoProcessOrSharedMemoryLeft(tag, shmBefore);
     for (const auto& e : fs::directory_iterator(tmp)) ADD_FAILURE() << "left behind: " << e.path();
     // Only frames in the frames directory (no temporary names).
     for (const auto& e : fs::directory_iterator(frames))
         EXPECT_EQ(e.path().filename().string().rfind("frame_", 0), 0u) << e.path();
+}
+
+// The Ctrl-C tests' /dev/shm check blames a run only for what it added: an entry named vmdsm
+// that was there before (another program's, a killed fuzz run's) is not a failure, one that
+// appeared during the run is. Before the snapshot, any such entry failed both Ctrl-C tests.
+TEST(SharedMemoryCheck, OnlyWhatAppearedSinceTheSnapshotIsLeftBehind) {
+    const std::string pid = std::to_string(getpid());
+    const fs::path before = "/dev/shm/vmdsm-check-before-" + pid;
+    const fs::path after = "/dev/shm/vmdsm-check-after-" + pid;
+    std::ofstream(before).put('x');
+    const auto snapshot = vmdsm::testutil::snapshotSharedMemory();
+    EXPECT_TRUE(snapshot.names.count(before.filename().string())) << before;
+    const std::string tag = "no-process-names-this-" + pid;
+    vmdsm::testutil::expectNoProcessOrSharedMemoryLeft(tag, snapshot);  // only `before`: passes
+    std::ofstream(after).put('x');
+    EXPECT_EQ(vmdsm::testutil::sharedMemoryAddedSince(snapshot,
+                                                      vmdsm::testutil::snapshotSharedMemory()),
+              std::vector<std::string>{after.filename().string()});
+    EXPECT_NONFATAL_FAILURE(vmdsm::testutil::expectNoProcessOrSharedMemoryLeft(tag, snapshot),
+                            after.filename().string());
+    fs::remove(before);
+    fs::remove(after);
 }
 
 }  // namespace

@@ -268,6 +268,7 @@ TEST_F(ClusterSession, AnUnreachableWorkerIsNamed) {
 
 TEST_F(ClusterSession, CtrlCStopsTheWholeClusterCleanly) {
     const std::string tag = "ctrlc-" + std::to_string(getpid());
+    const auto shmBefore = vmdsm::testutil::snapshotSharedMemory();
     // A long session (the whole fig9) so that it is surely running when interrupted.
     std::vector<std::string> a{exe_, "launch", "--nodes", "3", "--timeout", "100", "--",
                                "session", "--gen", "rm", "--cube", "64", "--width", "64",
@@ -288,7 +289,7 @@ TEST_F(ClusterSession, CtrlCStopsTheWholeClusterCleanly) {
     });
     EXPECT_EQ(r.status, 128 + SIGINT) << r.output;
     // No process of this run may survive the launcher, nothing of ours in /dev/shm.
-    vmdsm::testutil::expectNoProcessOrSharedMemoryLeft(tag);
+    vmdsm::testutil::expectNoProcessOrSharedMemoryLeft(tag, shmBefore);
 }
 
 // The summary reports every rank's resident memory, and the figures mean something: a page-DSM

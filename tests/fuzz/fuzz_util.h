@@ -1,9 +1,12 @@
 // Helpers shared by the libFuzzer harnesses of tests/fuzz (docs/reliability.md, "Fuzzing").
 //
 // Importers read paths, not memory, so a harness writes each input to a scratch file on tmpfs:
-// ScratchFile names one file in a directory of this process's own under $TMPDIR (default
-// /dev/shm), created on first use and removed with everything in it at exit. tests/fuzz/run.sh
-// points TMPDIR at a directory of its own, so a harness that crashes leaves nothing elsewhere.
+// ScratchDir is a directory of this process's own under $TMPDIR (default /dev/shm), created on
+// first use and removed with everything in it at a normal exit. libFuzzer ends a run that found
+// something (a crash, a timeout) or was interrupted with _Exit, which runs no destructor, so
+// tests/fuzz/run.sh points TMPDIR at a scratch directory of its own and removes that however the
+// run ends. The directory is not named vmdsm*: the Ctrl-C tests look for shared memory of that
+// name, and a fuzz run or a corpus replay (ctest) may be running beside them.
 //
 // One thread (libFuzzer calls a harness from one thread).
 #pragma once
@@ -34,7 +37,7 @@ private:
     ScratchDir() {
         const char* t = std::getenv("TMPDIR");
         path_ = std::filesystem::path(t && *t ? t : "/dev/shm") /
-                ("vmdsm-fuzz-" + std::to_string(::getpid()));
+                ("fuzz-scratch-" + std::to_string(::getpid()));
         std::filesystem::create_directories(path_);
     }
     std::filesystem::path path_;

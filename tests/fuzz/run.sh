@@ -15,6 +15,8 @@
 # Environment: FUZZ_RUNS (stop after this many executions, or at SECONDS_PER_HARNESS if that
 # comes first: the long runs of docs/reliability.md), FUZZ_TIMEOUT (s per input, default 10),
 # FUZZ_RSS_MB (default 2048), FUZZ_ARTIFACTS, FUZZ_KEEP=1 (keep the scratch directories).
+# Stopped (Ctrl-C, SIGTERM, SIGHUP), it stops the running harness and removes its scratch
+# directory: a stopped run leaves nothing in /dev/shm.
 set -euo pipefail
 if [[ $# -lt 2 ]]; then
     echo "usage: $0 BUILD_DIR SECONDS_PER_HARNESS [HARNESS...]" >&2
@@ -36,6 +38,21 @@ export ASAN_OPTIONS=detect_leaks=1:allocator_may_return_null=1:handle_abort=1
 export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
 export LSAN_OPTIONS=suppressions=$here/lsan.supp  # leaks inside system libraries (see there)
 
+# The running harness and its scratch directory, stopped and removed however the script ends.
+work=
+child=
+cleanup() {
+    if [[ -n $child ]]; then
+        kill "$child" 2>/dev/null || true
+        wait "$child" 2>/dev/null || true
+    fi
+    [[ -z $work || ${FUZZ_KEEP:-0} == 1 ]] || rm -rf "$work"
+}
+trap cleanup EXIT
+trap 'exit 130' INT
+trap 'exit 143' TERM
+trap 'exit 129' HUP
+
 failed=0
 printf '%-18s %12s %9s %7s %7s %6s  %s\n' harness executions exec/s cov ft corp result
 for h in "${harnesses[@]}"; do
@@ -45,7 +62,8 @@ for h in "${harnesses[@]}"; do
         failed=1
         continue
     fi
-    work=$(mktemp -d "$scratch_root/vmdsm-fuzz-$h.XXXXXX")
+    # Not named vmdsm*: the Ctrl-C tests look for shared memory of that name left by a run.
+    work=$(mktemp -d "$scratch_root/fuzz-$h.XXXXXX")
     mkdir -p "$work/corpus" "$work/artifacts" "$work/tmp"
     cp -r "$here/corpus/$h/." "$work/corpus/"
     args=(-timeout="${FUZZ_TIMEOUT:-10}" -rss_limit_mb="${FUZZ_RSS_MB:-2048}"
@@ -57,7 +75,12 @@ for h in "${harnesses[@]}"; do
         args+=(-runs=0 "$work/corpus")  # replay: run every seed once
     fi
     status=0
-    TMPDIR="$work/tmp" "$bin" "${args[@]}" </dev/null >"$work/log" 2>&1 || status=$?
+    # In the background so that a signal to this script is handled at once (a foreground
+    # child would delay the trap until it ended).
+    TMPDIR="$work/tmp" "$bin" "${args[@]}" </dev/null >"$work/log" 2>&1 &
+    child=$!
+    wait "$child" || status=$?
+    child=
     execs=$(sed -n 's/^stat::number_of_executed_units: *//p' "$work/log" | tail -1)
     rate=$(sed -n 's/^stat::average_exec_per_sec: *//p' "$work/log" | tail -1)
     last=$(grep -E '^#[0-9]+.*cov: ' "$work/log" | tail -1 || true)
@@ -80,5 +103,6 @@ for h in "${harnesses[@]}"; do
         echo "----"
     fi
     [[ ${FUZZ_KEEP:-0} == 1 ]] || rm -rf "$work"
+    work=
 done
 exit $failed

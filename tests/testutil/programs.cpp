@@ -9,6 +9,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -127,11 +128,29 @@ int waitForNoProcessNaming(const std::string& tag, std::chrono::seconds timeout)
     return n;
 }
 
-void expectNoProcessOrSharedMemoryLeft(const std::string& tag) {
+SharedMemorySnapshot snapshotSharedMemory() {
+    SharedMemorySnapshot s;
+    std::error_code ec;
+    for (const auto& e : fs::directory_iterator("/dev/shm", ec)) {
+        std::string name = e.path().filename().string();
+        if (name.find("vmdsm") != std::string::npos) s.names.insert(std::move(name));
+    }
+    return s;
+}
+
+std::vector<std::string> sharedMemoryAddedSince(const SharedMemorySnapshot& before,
+                                                const SharedMemorySnapshot& now) {
+    std::vector<std::string> added;
+    std::set_difference(now.names.begin(), now.names.end(), before.names.begin(),
+                        before.names.end(), std::back_inserter(added));
+    return added;
+}
+
+void expectNoProcessOrSharedMemoryLeft(const std::string& tag, const SharedMemorySnapshot& before) {
     EXPECT_EQ(waitForNoProcessNaming(tag, std::chrono::seconds(10)), 0)
         << "processes left after Ctrl-C";
-    for (const auto& e : fs::directory_iterator("/dev/shm"))
-        EXPECT_EQ(e.path().string().find("vmdsm"), std::string::npos) << e.path();
+    for (const auto& name : sharedMemoryAddedSince(before, snapshotSharedMemory()))
+        ADD_FAILURE() << "left in /dev/shm: " << name;
 }
 
 }  // namespace vmdsm::testutil

@@ -8,6 +8,7 @@
 
 #include <chrono>
 #include <functional>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -59,8 +60,18 @@ int freeLoopbackPort();
 int processesNaming(const std::string& tag);
 // Waits up to `timeout` for every process naming `tag` to be gone; returns how many remain.
 int waitForNoProcessNaming(const std::string& tag, std::chrono::seconds timeout);
+// The entries of /dev/shm whose name contains "vmdsm", taken before a run starts: what other
+// processes (another test program, a fuzz run, a run killed earlier) left there is not this
+// run's, so the check below compares against it.
+struct SharedMemorySnapshot {
+    std::set<std::string> names;
+};
+SharedMemorySnapshot snapshotSharedMemory();
+// The names of `now` not in `before`, sorted.
+std::vector<std::string> sharedMemoryAddedSince(const SharedMemorySnapshot& before,
+                                                const SharedMemorySnapshot& now);
 // After a run was stopped (Ctrl-C): within 10 s no process names `tag`, and nothing named vmdsm
-// is in /dev/shm (the DSM uses anonymous memory and memfds only).
-void expectNoProcessOrSharedMemoryLeft(const std::string& tag);
+// appeared in /dev/shm since `before` (the DSM uses anonymous memory and memfds only).
+void expectNoProcessOrSharedMemoryLeft(const std::string& tag, const SharedMemorySnapshot& before);
 
 }  // namespace vmdsm::testutil
