@@ -5,7 +5,10 @@
 #include <cinttypes>
 #include <cmath>
 #include <cstdio>
+#include <type_traits>
+#include <vector>
 
+#include "base/json_reader.h"
 #include "volume/macrocell_grid.h"
 
 namespace vmdsm::volume {
@@ -70,13 +73,33 @@ json VolumeHeader::toJsonWithoutChecksum() const {
 namespace {
 
 template <typename T>
+struct IsVector : std::false_type {};
+template <typename U>
+struct IsVector<std::vector<U>> : std::true_type {};
+
+// Through base::readJson, which checks each number against the type's range: nlohmann's own
+// get<uint64_t>() of 6.5e30 is an out-of-range float conversion, undefined behaviour (UBSan,
+// the volume_header fuzz harness, corpus/volume_header/crash-float-dims).
+template <typename T>
 Status getField(const json& j, const char* key, T& out, const std::string& path) {
     auto it = j.find(key);
     if (it == j.end()) return fail(path, ": header field '", key, "' is missing");
-    try {
-        out = it->get<T>();
-    } catch (const json::exception& e) {
-        return fail(path, ": header field '", key, "' has the wrong type (", e.what(), ")");
+    auto wrong = [&](const Error& e) {
+        return fail(path, ": header field '", key, "' has the wrong type (", e.message, ")");
+    };
+    if constexpr (IsVector<T>::value) {
+        if (!it->is_array()) return wrong(base::jsonTypeError(key, "an array", *it));
+        T v;
+        for (size_t i = 0; i < it->size(); ++i) {
+            auto e = base::readJson<typename T::value_type>((*it)[i], base::jsonPath(key, i));
+            if (!e) return wrong(e.error());
+            v.push_back(*e);
+        }
+        out = std::move(v);
+    } else {
+        auto e = base::readJson<T>(*it, key);
+        if (!e) return wrong(e.error());
+        out = *e;
     }
     return {};
 }

@@ -66,7 +66,13 @@ for h in "${harnesses[@]}"; do
     work=$(mktemp -d "$scratch_root/fuzz-$h.XXXXXX")
     mkdir -p "$work/corpus" "$work/artifacts" "$work/tmp"
     cp -r "$here/corpus/$h/." "$work/corpus/"
+    # libhdf5 asks for blocks of the sizes a corrupt file claims (4 GiB for one object header)
+    # and never touches them when the read they are for is refused: a finding for libFuzzer's
+    # malloc limit (the RSS limit by default), nothing for the process. The RSS limit still holds.
+    malloc_mb=${FUZZ_RSS_MB:-2048}
+    [[ $h != import_hdf5 ]] || malloc_mb=8192
     args=(-timeout="${FUZZ_TIMEOUT:-10}" -rss_limit_mb="${FUZZ_RSS_MB:-2048}"
+          -malloc_limit_mb="$malloc_mb"
           -artifact_prefix="$work/artifacts/" -print_final_stats=1)
     [[ -z ${FUZZ_RUNS:-} ]] || args+=(-runs="$FUZZ_RUNS")
     if [[ $seconds -gt 0 ]]; then

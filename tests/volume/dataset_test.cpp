@@ -217,6 +217,35 @@ TEST(Dataset, HeaderOffsetsLengthsAndChecksumAreChecked) {
     EXPECT_FALSE(v->header().hasChecksum);
 }
 
+// A number outside its field's type, resealed so only the field's own check can refuse it: the
+// reader converted 6.5e30 to uint64_t (undefined behaviour, found by the volume_header fuzz
+// harness), wrapped 2^40 into an int and took -1 as 2^64 - 1. Each is refused naming the field.
+TEST(Dataset, AHeaderNumberOutsideItsFieldsTypeIsRefused) {
+    const auto dir = tempDir();
+    const std::string path = (dir / "n.vmdsm").string();
+    auto refused = [&](const char* what, const std::function<void(nlohmann::json&)>& edit,
+                       std::initializer_list<const char*> words) {
+        ASSERT_TRUE(writeDataset<uint8_t>(path, {20, 20, 20}, [](auto x, auto, auto) {
+                        return uint8_t(x);
+                    }).ok());
+        editHeader(path, edit, true);
+        auto v = BrickedVolume::open(path);
+        ASSERT_FALSE(v.ok()) << what << ": accepted";
+        for (const char* w : words)
+            EXPECT_NE(v.message().find(w), std::string::npos) << what << ": " << v.message();
+    };
+    refused("dims 6.5e30", [](nlohmann::json& j) { j["dims"][0] = 6.554e30; },
+            {"'dims'", "dims[0]", "outside"});
+    refused("version 2^40", [](nlohmann::json& j) { j["version"] = int64_t(1) << 40; },
+            {"'version'", "outside"});
+    refused("data_offset -1", [](nlohmann::json& j) { j["data_offset"] = -1; },
+            {"'data_offset'", "outside"});
+    refused("level 2.5", [](nlohmann::json& j) { j["macrocells"]["levels"][0][1] = 2.5; },
+            {"'levels'", "an integer"});
+    refused("dims of 4", [](nlohmann::json& j) { j["dims"].push_back(1); },
+            {"'dims'", "an array of 3"});
+}
+
 // The index-to-world transform and the value scale: absent (files from before them) means the
 // spacing-only transform; present, they are read back as written and checked.
 TEST(Dataset, IndexToWorldAndValueScaleInTheHeader) {

@@ -94,5 +94,30 @@ TEST(ValidateSource, AnHdf5FileWithACorruptGroupIsRefusedNotACrash) {
     }
 }
 
+// A 123-byte HDF5 file whose version 0 superblock points at a driver information block claiming
+// 1.7 GB: libhdf5 1.10 allocated and zero-filled that much (5 s, 1.7 GB, an out-of-memory under
+// the import_hdf5 fuzz harness) before it found the file too short. The importer checks the
+// block against the file first and refuses it at once.
+TEST(ValidateSource, AnHdf5DriverInfoBlockPastTheEndOfTheFileIsRefusedAtOnce) {
+    TempDir dir;
+    const std::string bytes = readFile(std::string(VMDSM_SOURCE_DIR) +
+                                       "/tests/fuzz/corpus/import_hdf5/oom-driver-info-block");
+    ASSERT_EQ(bytes.size(), 123u);
+    writeFile(dir.file("drv.h5"), bytes);
+    auto src = importVolume(dir.file("drv.h5"), InputFormat::kHdf5, std::nullopt, ImportOptions{});
+    ASSERT_FALSE(src.ok());
+    EXPECT_NE(src.message().find("driver information block claims 1728053248 bytes"),
+              std::string::npos)
+        << src.message();
+    // The block's address beyond the file altogether.
+    std::string far = bytes;
+    far[48] = char(0x7f);
+    writeFile(dir.file("far.h5"), far);
+    src = importVolume(dir.file("far.h5"), InputFormat::kHdf5, std::nullopt, ImportOptions{});
+    ASSERT_FALSE(src.ok());
+    EXPECT_NE(src.message().find("block (at 127) is past the end"), std::string::npos)
+        << src.message();
+}
+
 }  // namespace
 }  // namespace vmdsm::volume

@@ -8,10 +8,14 @@
 // The library's error stack is switched off (it would print to stderr) and read back into our
 // messages instead. The HDF5 library in Debian is not built thread-safe: every call here runs on
 // the thread that calls the importer or reads the decoder, one at a time.
+#include <fcntl.h>
 #include <hdf5.h>
+#include <sys/stat.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <bit>
+#include <cerrno>
 #include <cstring>
 #include <filesystem>
 #include <memory>
@@ -115,6 +119,60 @@ std::string className(H5T_class_t c) {
         case H5T_ARRAY: return "array";
         default: return "unknown";
     }
+}
+
+// libhdf5 1.10 trusts the size a version 0/1 superblock's driver information block claims: it
+// allocates that many bytes and reads them, the sec2 driver filling what lies past the end of
+// the file with zeros, before it checks the file's length. A 123-byte file claiming 1.7 GB
+// cost 5 s and 1.7 GB of memory to refuse (found by the import_hdf5 fuzz harness,
+// corpus/import_hdf5/oom-driver-info-block). So the block is checked against the file first:
+// the superblock is where libhdf5 looks for it (offset 0, then 512, 1024, 2048, ...), and the
+// block's address is relative to the superblock's. Other versions have no such block.
+Status checkDriverInfoBlock(const std::string& file) {
+    const int fd = ::open(file.c_str(), O_RDONLY | O_CLOEXEC);
+    if (fd < 0) return fail(file, ": cannot open: ", std::strerror(errno));
+    struct Closer {
+        int fd;
+        ~Closer() { ::close(fd); }
+    } closer{fd};
+    struct stat st {};
+    if (::fstat(fd, &st) != 0) return fail(file, ": cannot stat: ", std::strerror(errno));
+    const uint64_t fileBytes = uint64_t(st.st_size);
+    static constexpr unsigned char kSignature[8] = {0x89, 'H', 'D', 'F', '\r', '\n', 0x1a, '\n'};
+    auto readAt = [&](uint64_t at, unsigned char* out, size_t n) {
+        return at <= fileBytes && n <= fileBytes - at && ::pread(fd, out, n, off_t(at)) == ssize_t(n);
+    };
+    unsigned char sb[64];
+    uint64_t super = 0;
+    for (;; super = super ? super * 2 : 512) {
+        if (!readAt(super, sb, 8)) return {};  // no superblock: H5Fopen will say so
+        if (std::memcmp(sb, kSignature, 8) == 0) break;
+    }
+    if (!readAt(super, sb, sizeof sb)) return {};  // too short: H5Fopen will say so
+    const unsigned version = sb[8], offsetBytes = sb[13];
+    if (version > 1 || (offsetBytes != 2 && offsetBytes != 4 && offsetBytes != 8)) return {};
+    // After the fixed part (24 bytes, 28 in version 1): base, free-space, end-of-file and
+    // driver-information addresses, each offsetBytes long, little-endian; all ones: none.
+    const size_t at = (version == 0 ? 24 : 28) + 3 * offsetBytes;
+    uint64_t driver = 0;
+    bool undefined = true;
+    for (unsigned i = 0; i < offsetBytes; ++i) {
+        driver |= uint64_t(sb[at + i]) << (8 * i);
+        undefined = undefined && sb[at + i] == 0xff;
+    }
+    if (undefined) return {};
+    // The block: version, 3 reserved bytes, the information's size (4 bytes), the driver's name
+    // (8 bytes), then the information.
+    unsigned char head[16];
+    if (driver > fileBytes || !readAt(super + driver, head, sizeof head))
+        return fail(file, ": corrupt HDF5 file: the driver information block (at ", super + driver,
+                    ") is past the end of the file (", fileBytes, " bytes)");
+    const uint64_t info = uint64_t(head[4]) | uint64_t(head[5]) << 8 | uint64_t(head[6]) << 16 |
+                          uint64_t(head[7]) << 24;
+    if (info > fileBytes - (super + driver + sizeof head))
+        return fail(file, ": corrupt HDF5 file: the driver information block claims ", info,
+                    " bytes, past the end of the file (", fileBytes, " bytes)");
+    return {};
 }
 
 struct DatasetList {
@@ -297,6 +355,7 @@ Result<ImportSource> importHdf5(const std::string& pathArg, const std::string& d
         H5Eclear2(H5E_DEFAULT);
         return fail(file, ": not an HDF5 file (no HDF5 signature)");
     }
+    VMDSM_TRY(checkDriverInfoBlock(file));
     Id f(H5Fopen(file.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose);
     if (!f.ok()) return fail(file, ": cannot open as HDF5: ", h5Error());
     VMDSM_TRY(checkGroup(f.get(), "/", file));
