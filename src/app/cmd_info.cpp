@@ -14,6 +14,21 @@ namespace {
 
 using base::formatBytes;
 
+// The index-to-world transform and the value scale of `h`.
+void printWorld(const volume::VolumeHeader& h) {
+    const volume::WorldTransform t = h.worldTransform();
+    std::printf("to world     %s, %s (world = M * (i, j, k, 1))\n",
+                h.indexToWorld ? t.space.c_str() : "spacing only",
+                h.indexToWorld ? (t.determinant() < 0 ? "left-handed (flipped)" : "right-handed")
+                               : "no orientation in the input");
+    for (int r = 0; r < 4; ++r)
+        std::printf("  M row %d    %s\n", r, volume::formatTransformRow(t, r).c_str());
+    if (h.valueScale)
+        std::printf("values       stored = %g * file value + %g (%s%s applied)\n",
+                    h.valueScale->slope, h.valueScale->intercept, h.valueScale->from.c_str(),
+                    h.valueScale->perSlice ? ", per slice: the first slice's shown" : "");
+}
+
 // A time series (volume/time_series.h): its timesteps and each one's value range and file.
 int runSeriesInfo(const std::string& path, bool json) {
     auto ts = volume::TimeSeries::open(path);
@@ -33,6 +48,7 @@ int runSeriesInfo(const std::string& path, bool json) {
                 std::string(volume::voxelTypeName(h.voxelType)).c_str());
     std::printf("spacing      %g %g %g\n", h.spacing[0], h.spacing[1], h.spacing[2]);
     std::printf("value range  [%g, %g] over every timestep\n", ts->valueMin(), ts->valueMax());
+    printWorld(h);  // every step's (vmdsm brick refuses a series whose orientations differ)
     std::printf("bricking     levels %u/%u/%u, macrocells %u^3 cells, group %u^3, stored per "
                 "timestep in its file\n",
                 h.shape.n, h.shape.m, h.shape.o, h.macrocell.cellsPerMacrocell, h.macrocell.group);
@@ -74,20 +90,7 @@ int runInfo(const std::string& path, bool json, double iso, bool haveIso) {
                 std::string(volume::voxelTypeName(h.voxelType)).c_str());
     std::printf("spacing      %g %g %g\n", h.spacing[0], h.spacing[1], h.spacing[2]);
     std::printf("value range  [%g, %g]\n", h.valueMin, h.valueMax);
-    {
-        const volume::WorldTransform t = h.worldTransform();
-        std::printf("to world     %s, %s (world = M * (i, j, k, 1))\n",
-                    h.indexToWorld ? t.space.c_str() : "spacing only",
-                    h.indexToWorld
-                        ? (t.determinant() < 0 ? "left-handed (flipped)" : "right-handed")
-                                   : "no orientation in the input");
-        for (int r = 0; r < 4; ++r)
-            std::printf("  M row %d    %s\n", r, volume::formatTransformRow(t, r).c_str());
-    }
-    if (h.valueScale)
-        std::printf("values       stored = %g * file value + %g (%s%s applied)\n",
-                    h.valueScale->slope, h.valueScale->intercept, h.valueScale->from.c_str(),
-                    h.valueScale->perSlice ? ", per slice: the first slice's shown" : "");
+    printWorld(h);
     std::printf("bricks       %llu x %llu x %llu = %llu level-3 bricks of %llu^3 voxels (%s), "
                 "levels %u/%u/%u\n",
                 (unsigned long long)l.bricksPerAxis()[0], (unsigned long long)l.bricksPerAxis()[1],

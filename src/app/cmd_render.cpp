@@ -421,6 +421,7 @@ int runRender(const RenderOptions& o) {
     if (Status st = render::bindScene(scene, vol->header()); !st.ok()) return error(st.message());
 
     render::VolumeView view;
+    view.indexToWorld = vol->header().indexToWorld;
     view.grid = &vol->macrocells();
     view.spacing = vol->header().spacing;
     view.brickEdge = vol->layout().brickEdge();

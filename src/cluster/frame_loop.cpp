@@ -96,6 +96,7 @@ Result<RunSummary> frameLoop(const RunOptions& o, const OpenedVolume& v, int wor
     SessionVolume& sv = fv.volume;
     sv.dims = v.layout().dims();
     sv.spacing = v.spacing;
+    sv.indexToWorld = v.indexToWorld;
     sv.valueMin = v.series ? v.series->valueMin() : v.valueMin;  // a series: every step's range
     sv.valueMax = v.series ? v.series->valueMax() : v.valueMax;
     sv.isovalue = v.defaultIso;

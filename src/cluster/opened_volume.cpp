@@ -32,6 +32,7 @@ Result<OpenedVolume> openVolume(const VolumeSource& v) {
         if (!layout) return fail(v.file, ": ", layout.message());
         o.layoutOpt = *layout;
         o.spacing = h.spacing;
+        o.indexToWorld = h.indexToWorld;
         o.mc = h.macrocell;
         auto step = loadSeriesStep(o, v.timestep);
         if (!step) return step.error();
@@ -44,6 +45,7 @@ Result<OpenedVolume> openVolume(const VolumeSource& v) {
     if (!bv) return bv.error();
     o.layoutOpt = bv->layout();
     o.spacing = bv->header().spacing;
+    o.indexToWorld = bv->header().indexToWorld;
     o.valueMin = bv->header().valueMin;
     o.valueMax = bv->header().valueMax;
     o.defaultIso = 0.5 * (o.valueMin + o.valueMax);
@@ -93,6 +95,7 @@ render::VolumeView viewOf(const OpenedVolume& v) {
     render::VolumeView view;
     view.grid = &*v.grid;
     view.spacing = v.spacing;
+    view.indexToWorld = v.indexToWorld;
     view.brickEdge = v.layout().brickEdge();
     view.valueMin = v.valueMin;
     view.valueMax = v.valueMax;

@@ -34,6 +34,7 @@ struct OpenedVolume {
     std::optional<volume::BrickLayout> layoutOpt;
     const volume::BrickLayout& layout() const { return *layoutOpt; }
     std::array<double, 3> spacing{1, 1, 1};
+    std::optional<volume::WorldTransform> indexToWorld;  // the header's; none: spacing only
     double valueMin = 0, valueMax = 255;
     double defaultIso = 128;
     int timestep = 0;

@@ -29,8 +29,14 @@ double phase(int f, int a, int b) { return smooth(double(f - a) / double(std::ma
 Session builtinFig9(const SessionVolume& v) {
     Session s;
     s.name = "builtin:fig9";
-    Vec3 lo(0.0), hi;
-    for (int a = 0; a < 3; ++a) hi[a] = double(std::max<uint64_t>(v.dims[a], 2) - 1) * v.spacing[a];
+    // The world box of the voxel centres (at least 2 on each axis); [0, (dims − 1)·spacing]
+    // without orientation.
+    std::array<double, 3> wlo{}, whi{};
+    const volume::Dims3 d2{std::max<uint64_t>(v.dims[0], 2), std::max<uint64_t>(v.dims[1], 2),
+                           std::max<uint64_t>(v.dims[2], 2)};
+    (v.indexToWorld ? *v.indexToWorld : volume::WorldTransform::fromSpacing(v.spacing))
+        .worldBox(d2, wlo, whi);
+    const Vec3 lo(wlo[0], wlo[1], wlo[2]), hi(whi[0], whi[1], whi[2]);
     const Vec3 centre = (lo + hi) * 0.5;
     const Vec3 ext = hi - lo;
     const double radius = 0.5 * std::sqrt(ext.x * ext.x + ext.y * ext.y + ext.z * ext.z);

@@ -31,6 +31,7 @@
 #include "render/camera.h"
 #include "volume/brick_layout.h"
 #include "volume/result.h"
+#include "volume/world_transform.h"
 
 namespace vmdsm::cluster {
 
@@ -53,6 +54,8 @@ struct Session {
 struct SessionVolume {
     volume::Dims3 dims{256, 256, 256};
     std::array<double, 3> spacing{1, 1, 1};
+    // The dataset's index-to-world transform; none: spacing only. Cameras frame its world box.
+    std::optional<volume::WorldTransform> indexToWorld;
     double valueMin = 0, valueMax = 255;
     double isovalue = 128;  // the session's starting isovalue
     int timestep = 270;

@@ -106,6 +106,7 @@ py::dict renderScene(const py::dict& sceneDict, Dataset* dataset, int threadsArg
     render::VolumeView view;
     view.grid = &vol->macrocells();
     view.spacing = vol->header().spacing;
+    view.indexToWorld = vol->header().indexToWorld;
     view.brickEdge = vol->layout().brickEdge();
     view.valueMin = vol->header().valueMin;
     view.valueMax = vol->header().valueMax;

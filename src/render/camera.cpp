@@ -70,4 +70,18 @@ Result<Camera> Camera::create(const CameraSpec& spec, int width, int height) {
     return c;
 }
 
+Camera Camera::mapped(const AffineMap& g) const {
+    Camera c = *this;
+    c.spec_.eye = g.point(spec_.eye);
+    c.spec_.target = g.point(spec_.target);
+    c.spec_.up = g.vector(spec_.up);
+    c.right_ = g.vector(right_);
+    c.up_ = g.vector(up_);
+    c.forward_ = g.vector(forward_);
+    // Perspective rays normalise forward + x·right + y·up themselves; orthographic ones use
+    // forward as the direction.
+    if (spec_.projection == Projection::kOrthographic) c.forward_ /= norm(c.forward_);
+    return c;
+}
+
 }  // namespace vmdsm::render

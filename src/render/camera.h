@@ -24,6 +24,24 @@ namespace vmdsm::render {
 
 enum class Projection { kPerspective, kOrthographic };
 
+// An affine map p ↦ A·p + b (rows of m: A | b). The renderer uses one to take what a frame gives
+// in world coordinates into the volume's grid space (frame_spec.h, VolumeView::indexToWorld).
+struct AffineMap {
+    double m[3][4] = {{1, 0, 0, 0}, {0, 1, 0, 0}, {0, 0, 1, 0}};
+    Vec3 vector(const Vec3& v) const {
+        return {m[0][0] * v.x + m[0][1] * v.y + m[0][2] * v.z,
+                m[1][0] * v.x + m[1][1] * v.y + m[1][2] * v.z,
+                m[2][0] * v.x + m[2][1] * v.y + m[2][2] * v.z};
+    }
+    Vec3 point(const Vec3& p) const { return vector(p) + Vec3(m[0][3], m[1][3], m[2][3]); }
+    // Aᵀ·v: how a normal of the target space goes back when A is the map's linear part.
+    Vec3 transposedVector(const Vec3& v) const {
+        return {m[0][0] * v.x + m[1][0] * v.y + m[2][0] * v.z,
+                m[0][1] * v.x + m[1][1] * v.y + m[2][1] * v.z,
+                m[0][2] * v.x + m[1][2] * v.y + m[2][2] * v.z};
+    }
+};
+
 struct CameraSpec {
     Projection projection = Projection::kPerspective;
     Vec3 eye{0.0, 0.0, -1.0};
@@ -49,6 +67,12 @@ public:
         }
         return Ray{spec_.eye + right_ * x + up_ * y, forward_};
     }
+
+    // The same rays in the space `g` maps to: the eye (and the orthographic image plane) mapped
+    // as points, the image-plane basis as vectors, so ray(px, py) is the world ray through the
+    // pixel, mapped. A map with a reflection (a flipped volume) therefore does not mirror the
+    // image. Directions stay unit vectors; t is a distance in the target space.
+    Camera mapped(const AffineMap& g) const;
 
     const CameraSpec& spec() const { return spec_; }
     const Vec3& forward() const { return forward_; }

@@ -69,6 +69,38 @@ Vec3 VolumeView::worldMax() const {
             double(origin[2] + d[2] - 1) * spacing[2]};
 }
 
+namespace {
+
+// World → grid space for a volume whose voxel (i, j, k) is at M·(i, j, k) + t in the world and
+// at S·(i, j, k) in grid space (S = diag(spacing)): grid = S·M⁻¹·(w − t).
+Result<AffineMap> worldToGrid(const volume::WorldTransform& x, const std::array<double, 3>& sp) {
+    VMDSM_TRY(x.check("volume: index_to_world"));
+    const auto& m = x.m;
+    const double det = x.determinant();
+    double inv[3][3];
+    inv[0][0] = (m[1][1] * m[2][2] - m[1][2] * m[2][1]) / det;
+    inv[0][1] = (m[0][2] * m[2][1] - m[0][1] * m[2][2]) / det;
+    inv[0][2] = (m[0][1] * m[1][2] - m[0][2] * m[1][1]) / det;
+    inv[1][0] = (m[1][2] * m[2][0] - m[1][0] * m[2][2]) / det;
+    inv[1][1] = (m[0][0] * m[2][2] - m[0][2] * m[2][0]) / det;
+    inv[1][2] = (m[0][2] * m[1][0] - m[0][0] * m[1][2]) / det;
+    inv[2][0] = (m[1][0] * m[2][1] - m[1][1] * m[2][0]) / det;
+    inv[2][1] = (m[0][1] * m[2][0] - m[0][0] * m[2][1]) / det;
+    inv[2][2] = (m[0][0] * m[1][1] - m[0][1] * m[1][0]) / det;
+    AffineMap g;
+    for (int r = 0; r < 3; ++r) {
+        double off = 0;
+        for (int c = 0; c < 3; ++c) {
+            g.m[r][c] = sp[size_t(r)] * inv[r][c];
+            off -= g.m[r][c] * m[c][3];
+        }
+        g.m[r][3] = off;
+    }
+    return g;
+}
+
+}  // namespace
+
 Tile FrameContext::tile(int index) const {
     const int ts = spec_.tileSize;
     Tile t;
@@ -142,13 +174,22 @@ Result<FrameContext> FrameContext::create(const FrameSpec& spec, const VolumeVie
     auto cam = Camera::create(spec.camera, spec.width, spec.height);
     if (!cam) return cam.error();
     c.camera_ = *cam;
+    if (volume.indexToWorld && !volume.indexToWorld->isSpacingOnly(volume.spacing)) {
+        auto g = worldToGrid(*volume.indexToWorld, volume.spacing);
+        if (!g) return g.error();
+        c.toGrid_ = *g;
+        c.mapped_ = true;
+        c.camera_ = c.camera_.mapped(*g);
+    }
     c.spec_ = spec;
     c.volume_ = volume;
     c.tilesX_ = (spec.width + spec.tileSize - 1) / spec.tileSize;
     c.tilesY_ = (spec.height + spec.tileSize - 1) / spec.tileSize;
 
     if (spec.lights.empty()) {
-        c.lights_.push_back({LightType::kDirectional, -c.camera_.forward(), Vec3(0.0), Vec3(1.0)});
+        Vec3 towards = -c.camera_.forward();
+        if (c.mapped_) towards /= norm(towards);
+        c.lights_.push_back({LightType::kDirectional, towards, Vec3(0.0), Vec3(1.0)});
     }
     for (size_t i = 0; i < spec.lights.size(); ++i) {
         const Light& l = spec.lights[i];
@@ -162,8 +203,14 @@ Result<FrameContext> FrameContext::create(const FrameSpec& spec, const VolumeVie
             if (!finite3(l.direction) || !(n > 0))
                 return fail(f, ".direction: must be a finite non-zero vector");
             v.dir = -l.direction / n;
+            if (c.mapped_) {
+                v.dir = c.toGrid_.vector(v.dir);
+                v.dir /= norm(v.dir);
+            }
         } else if (!finite3(l.position)) {
             return fail(f, ".position: not a finite point");
+        } else if (c.mapped_) {
+            v.pos = c.toGrid_.point(l.position);
         }
         c.lights_.push_back(v);
     }
@@ -172,7 +219,7 @@ Result<FrameContext> FrameContext::create(const FrameSpec& spec, const VolumeVie
     const Vec3 lo = volume.worldMin(), hi = volume.worldMax();
     const Vec3 centre = (lo + hi) * 0.5;
     const double radius = norm(hi - lo) * 0.5;
-    const double dc = norm(centre - spec.camera.eye);
+    const double dc = norm(centre - c.camera_.spec().eye);  // grid space, as the box
     c.cueStart_ = spec.depthCue.start >= 0 ? spec.depthCue.start : std::max(0.0, dc - radius);
     c.cueEnd_ = spec.depthCue.end >= 0 ? spec.depthCue.end : dc + radius;
     if ((spec.effects & effect::kDepthCue) && !(c.cueEnd_ > c.cueStart_))

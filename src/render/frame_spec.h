@@ -20,8 +20,10 @@
 #pragma once
 
 #include <array>
+#include <cmath>
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -31,6 +33,7 @@
 #include "render/transfer_function.h"
 #include "volume/macrocell_grid.h"
 #include "volume/result.h"
+#include "volume/world_transform.h"
 
 namespace vmdsm::render {
 
@@ -155,6 +158,12 @@ struct VolumeView {
     std::array<double, 3> spacing{1.0, 1.0, 1.0};
     uint64_t brickEdge = 32;                      // level-3 brick edge in voxels (bricks view)
     double valueMin = 0, valueMax = 1;            // data range (MIP window default)
+    // The dataset's index-to-world transform (VolumeHeader::worldTransform). The frame's camera
+    // and lights are given in that world; FrameContext maps them into the grid space above
+    // (voxel × spacing) once per frame, so rays are traced in index space whatever the volume's
+    // orientation. nullopt or the spacing-only transform: world and grid space are one and
+    // nothing is mapped (the images of volumes without orientation are what they always were).
+    std::optional<volume::WorldTransform> indexToWorld;
 
     const volume::Dims3& dims() const { return grid->volumeDims(); }
     // World-space box of the region: voxel centres origin .. origin + dims - 1, scaled.
@@ -200,6 +209,16 @@ public:
     double mipLo() const { return mipLo_; }
     double mipHi() const { return mipHi_; }
     double shadowBiasWorld() const { return shadowBiasWorld_; }
+    // True when the volume's world is not its grid space (VolumeView::indexToWorld).
+    bool mapped() const { return mapped_; }
+    // A grid-space normal as a world-space unit normal (the framebuffer's normals, the normal
+    // view); unchanged when not mapped.
+    Vec3 normalToWorld(const Vec3& n) const {
+        if (!mapped_) return n;
+        const Vec3 w = toGrid_.transposedVector(n);
+        const double l = std::sqrt(w.x * w.x + w.y * w.y + w.z * w.z);
+        return l > 0 ? w / l : w;
+    }
     // DVR frames: the transfer function's table (null in the other modes).
     const DvrTable* dvr() const { return dvr_.get(); }
 
@@ -213,6 +232,8 @@ private:
     Vec3 cueColor_{0.0};
     double mipLo_ = 0, mipHi_ = 1;
     double shadowBiasWorld_ = 0.05;
+    bool mapped_ = false;
+    AffineMap toGrid_;  // world → grid space, when mapped_
     std::shared_ptr<const DvrTable> dvr_;
 };
 

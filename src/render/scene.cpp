@@ -341,9 +341,11 @@ Result<Scene> loadScene(const std::string& path) {
 
 Status bindScene(Scene& s, const volume::VolumeHeader& h) {
     FrameSpec& f = s.frame;
-    Vec3 hi;
-    for (int a = 0; a < 3; ++a) hi[a] = double(h.dims[a] - 1) * h.spacing[a];
-    const Vec3 centre = hi * 0.5;
+    // The world box of the voxel centres; without orientation [0, (dims − 1)·spacing].
+    std::array<double, 3> wlo{}, whi{};
+    h.worldTransform().worldBox(h.dims, wlo, whi);
+    const Vec3 lo(wlo[0], wlo[1], wlo[2]), hi = Vec3(whi[0], whi[1], whi[2]) - lo;
+    const Vec3 centre = lo + hi * 0.5;
     const double radius = std::max(0.5, 0.5 * std::sqrt(hi.x * hi.x + hi.y * hi.y + hi.z * hi.z));
     if (!s.hasTarget) f.camera.target = centre;
     if (!s.hasUp) f.camera.up = Vec3(0, 0, 1);

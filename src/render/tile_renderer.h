@@ -283,9 +283,10 @@ struct TileKernel {
             px.depth = hit->t;
             px.value = float(spec.surfaces[size_t(hit->surface)].isovalue);
             px.surface = hit->surface;
-            for (int i = 0; i < 3; ++i) px.normal[i] = float(hit->normal[i]);
+            const Vec3 n = f.normalToWorld(hit->normal);
+            for (int i = 0; i < 3; ++i) px.normal[i] = float(n[i]);
             if (spec.view == View::kNormal) {
-                setColor(px, clampColor(Vec3(0.5) + 0.5 * hit->normal));
+                setColor(px, clampColor(Vec3(0.5) + 0.5 * n));
                 return px;
             }
             setColor(px, clampColor(shade(r, ray, *hit, bricksView) * tileLight));

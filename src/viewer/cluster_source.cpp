@@ -54,6 +54,7 @@ Result<std::unique_ptr<ClusterFrameSource>> ClusterFrameSource::create(
     DataInfo& info = s->info_;
     info.dims = v.dims;
     info.spacing = v.spacing;
+    info.indexToWorld = v.indexToWorld;
     info.valueMin = v.valueMin;
     info.valueMax = v.valueMax;
     info.voxelType = fv->voxelType;

@@ -57,9 +57,17 @@ double otsuThreshold(const Histogram& h) {
 
 ViewState defaultView(const DataInfo& info, const Histogram& h, uint32_t width, uint32_t height) {
     ViewState v;
-    Vec3 ext{};
-    for (int a = 0; a < 3; ++a) ext[a] = double(std::max<uint64_t>(info.dims[a], 2) - 1) * info.spacing[a];
-    const Vec3 c{ext[0] / 2, ext[1] / 2, ext[2] / 2};
+    // The world box of the voxel centres, as vmdsm render frames it (render::bindScene).
+    std::array<double, 3> lo{}, hi{};
+    const volume::Dims3 d2{std::max<uint64_t>(info.dims[0], 2), std::max<uint64_t>(info.dims[1], 2),
+                           std::max<uint64_t>(info.dims[2], 2)};
+    (info.indexToWorld ? *info.indexToWorld : volume::WorldTransform::fromSpacing(info.spacing))
+        .worldBox(d2, lo, hi);
+    Vec3 ext{}, c{};
+    for (int a = 0; a < 3; ++a) {
+        ext[a] = hi[a] - lo[a];
+        c[a] = lo[a] + ext[a] / 2;
+    }
     const double radius = 0.5 * std::sqrt(ext[0] * ext[0] + ext[1] * ext[1] + ext[2] * ext[2]);
     v.camera.fovY = render::kDefaultFovY;
     const double dist = radius / std::sin(v.camera.fovY * M_PI / 360.0) * 1.05;
@@ -94,6 +102,8 @@ ViewLimits limitsFor(const DataInfo& info, uint32_t maxWidth, uint32_t maxHeight
     l.maxHeight = maxHeight;
     double ext = 1;
     for (int a = 0; a < 3; ++a) ext = std::max(ext, double(info.dims[a]) * info.spacing[a]);
+    if (info.indexToWorld)  // the camera may sit around a world origin far from 0
+        for (int a = 0; a < 3; ++a) ext = std::max(ext, std::fabs(info.indexToWorld->m[a][3]));
     l.maxCoordinate = std::max(1e6, ext * 1e3);
     return l;
 }

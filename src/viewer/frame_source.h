@@ -30,6 +30,7 @@
 #include "viewer/view_state.h"
 #include "volume/brick_layout.h"
 #include "volume/result.h"
+#include "volume/world_transform.h"
 
 namespace vmdsm::volume {
 class BrickedVolume;
@@ -41,6 +42,8 @@ struct DataInfo {
     std::string name;  // shown on the page (file name)
     volume::Dims3 dims{};
     std::array<double, 3> spacing{1, 1, 1};
+    // The dataset's index-to-world transform (none: spacing only); the camera is in its world.
+    std::optional<volume::WorldTransform> indexToWorld;
     double valueMin = 0, valueMax = 1;
     std::string voxelType;
     int timesteps = 1;

@@ -160,6 +160,7 @@ TileRendererSource::TileRendererSource(volume::BrickedVolume vol, unsigned) : vo
     info_.name = std::filesystem::path(vol_.path()).filename().string();
     info_.dims = h.dims;
     info_.spacing = h.spacing;
+    info_.indexToWorld = h.indexToWorld;
     info_.valueMin = h.valueMin;
     info_.valueMax = h.valueMax;
     info_.voxelType = std::string(volume::voxelTypeName(h.voxelType));
@@ -197,6 +198,7 @@ Result<std::optional<Frame>> TileRendererSource::render(const ViewState& view, c
     render::VolumeView vv;
     vv.grid = &vol_.macrocells();
     vv.spacing = vol_.header().spacing;
+    vv.indexToWorld = vol_.header().indexToWorld;
     vv.brickEdge = vol_.layout().brickEdge();
     vv.valueMin = vol_.header().valueMin;
     vv.valueMax = vol_.header().valueMax;

@@ -9,6 +9,7 @@
 #include <cstring>
 #include <filesystem>
 #include <mutex>
+#include <optional>
 #include <thread>
 
 #include "volume/brick_provenance.h"
@@ -40,6 +41,17 @@ Status checkSameShape(const std::vector<SeriesStepSource>& steps, bool spacingGi
                         b.spacing[1], " ", b.spacing[2], ", but ", who(a), " has ", a.spacing[0],
                         " ", a.spacing[1], " ", a.spacing[2],
                         "; every timestep must have the same spacing (or give --spacing)");
+        // The renderer places every step by one transform (the first step's).
+        const auto dirs = [](const ImportSource& s) {
+            return s.indexToWorld ? std::optional(s.indexToWorld->withSpacing({1, 1, 1}))
+                                  : std::nullopt;
+        };
+        if (dirs(b) != dirs(a))
+            return fail(who(b), " (timestep ", steps[i].timestep, "): ",
+                        b.indexToWorld ? "its index-to-world transform (orientation/origin)"
+                                       : "no orientation",
+                        " differs from ", who(a), "'s (timestep ", steps[0].timestep,
+                        "); every timestep must be placed alike in the world");
     }
     return {};
 }

@@ -1,5 +1,6 @@
 #include "volume/world_transform.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 
@@ -56,6 +57,20 @@ double WorldTransform::determinant() const {
     return m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) -
            m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0]) +
            m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
+}
+
+void WorldTransform::worldBox(const std::array<uint64_t, 3>& dims, std::array<double, 3>& lo,
+                              std::array<double, 3>& hi) const {
+    for (int corner = 0; corner < 8; ++corner) {
+        const double i = corner & 1 ? double(dims[0] - 1) : 0.0;
+        const double j = corner & 2 ? double(dims[1] - 1) : 0.0;
+        const double k = corner & 4 ? double(dims[2] - 1) : 0.0;
+        const std::array<double, 3> w = apply(i, j, k);
+        for (int a = 0; a < 3; ++a) {
+            lo[a] = corner == 0 ? w[a] : std::min(lo[a], w[a]);
+            hi[a] = corner == 0 ? w[a] : std::max(hi[a], w[a]);
+        }
+    }
 }
 
 bool WorldTransform::isSpacingOnly(const std::array<double, 3>& s) const {

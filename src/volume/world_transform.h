@@ -16,6 +16,7 @@
 #pragma once
 
 #include <array>
+#include <cstdint>
 #include <optional>
 #include <string>
 
@@ -43,7 +44,11 @@ struct WorldTransform {
     std::array<double, 3> origin() const { return {m[0][3], m[1][3], m[2][3]}; }
     // The lengths of the i, j, k columns: the voxel spacing along each index axis.
     std::array<double, 3> spacing() const;
-    double determinant() const;  // of the 3×3 part; < 0: a left-handed (flipped) transform
+    double determinant() const;
+    // The axis-aligned world box of the voxel centres (0 .. dims − 1 on each axis: the 8 corners
+    // mapped). For the spacing-only transform exactly [0, (dims − 1)·spacing].
+    void worldBox(const std::array<uint64_t, 3>& dims, std::array<double, 3>& lo,
+                  std::array<double, 3>& hi) const;  // of the 3×3 part; < 0: a left-handed (flipped) transform
     // Exactly diag(spacing) with zero translation: the spacing-only transform.
     bool isSpacingOnly(const std::array<double, 3>& spacing) const;
     // The same directions and origin with the columns rescaled to `spacing` (--spacing).

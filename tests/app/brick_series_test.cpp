@@ -143,6 +143,12 @@ TEST(BrickSeries, BadInputFailsNamingTheFileAndLeavesNothing) {
         writeFile(dir.file("d_2.nrrd"), "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 20 18 9\n"
                                         "encoding: gzip\n\n" + z);
     }
+    // A step placed otherwise in the world (i and j swapped): refused, the renderer places every
+    // step by one transform.
+    writeFile(dir.file("e_0.nrrd"), nrrd(20, 18, 9, 0));
+    std::string turned = nrrd(20, 18, 9, 1);
+    turned.insert(turned.find("\n\n") + 1, "space: LPS\nspace directions: (0,1,0) (1,0,0) (0,0,1)\n");
+    writeFile(dir.file("e_1.nrrd"), turned);
     fs::create_directory(dir.path() / "out");
     // A manifest from an earlier run must survive a failed one untouched.
     writeFile(dir.file("out/old.vmdsm"), "old");
@@ -153,6 +159,8 @@ TEST(BrickSeries, BadInputFailsNamingTheFileAndLeavesNothing) {
         {quoted(dir.file("a_%d.nrrd")) + " --timesteps 0:1" + out,
          {"a_1.nrrd (timestep 1): 20 x 18 x 8 uint8, but ",
           "a_0.nrrd (timestep 0) is 20 x 18 x 9"}},
+        {dir.file("e_0.nrrd") + " " + dir.file("e_1.nrrd") + out,
+         {"e_1.nrrd (timestep 1): its index-to-world transform", "placed alike in the world"}},
         {dir.file("b_0.nrrd") + " " + dir.file("b_1.nrrd") + out,
          {"b_1.nrrd (timestep 1): 20 x 18 x 9 uint16", "same dims and type"}},
         {quoted(dir.file("c_%d.nrrd")) + " --timesteps 0:2" + out,
