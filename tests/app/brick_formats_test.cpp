@@ -4,6 +4,9 @@
 // written by small writers here (the library tests in tests/volume use the libraries' own).
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <array>
+#include <cmath>
 #include <cstring>
 #include <string>
 #include <vector>
@@ -176,6 +179,75 @@ std::string vti(const std::string& densityFormat, const std::string& densityText
            "<DataArray type=\"Int16\" Name=\"other\" format=\"ascii\">"
            "-1 -2 -3 -4 -5 -6 -7 -8 -9 -10 -11 -12 -13 -14 -15 -16 -17 -18 -19 -20 -21 -22 -23 -24"
            "</DataArray>\n</PointData></Piece></ImageData></VTKFile>\n";
+}
+
+// A NIfTI "head" of N³ uint8 voxels at 2 mm whose sform maps voxel (i, j, k) to the RAS point
+// ras(i, j, k): a ball with a nose (anterior, +y) and an ear (the patient's left, −x), sampled
+// at each voxel's RAS position, so every storage order describes one object in the world.
+template <typename Ras>
+std::string niftiHead(const float (&srow)[3][4], Ras ras) {
+    constexpr int N = 24;
+    std::string h(352, '\0');
+    auto put = [&](size_t off, auto v) { std::memcpy(h.data() + off, &v, sizeof v); };
+    put(0, int32_t(348));
+    for (int a = 0; a < 4; ++a) put(40 + 2 * a, int16_t(a == 0 ? 3 : N));
+    put(70, int16_t(2));  // uint8
+    put(72, int16_t(8));
+    for (int a = 0; a < 4; ++a) put(76 + 4 * a, a == 0 ? 1.0f : 2.0f);
+    put(108, 352.0f);
+    put(254, int16_t(1));  // sform_code: scanner anatomical
+    for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 4; ++c) put(280 + 16 * r + 4 * c, srow[r][c]);
+    std::memcpy(h.data() + 344, "n+1\0", 4);
+    auto blob = [](double x, double y, double z, double r) {
+        return std::max(0.0, 1 - std::sqrt(x * x + y * y + z * z) / r);
+    };
+    for (int k = 0; k < N; ++k)
+        for (int j = 0; j < N; ++j)
+            for (int i = 0; i < N; ++i) {
+                const auto [x, y, z] = ras(double(i), double(j), double(k));
+                const double v = std::max({blob(x, y, z, 14), blob(x, y - 14, z - 2, 5),
+                                           blob(x + 14, y, z, 4)});
+                h.push_back(char(uint8_t(250 * v)));
+            }
+    return h;
+}
+
+// The same head stored in three voxel orders (RAS-ordered, i and j reversed, the axes permuted)
+// renders to the same image with the default camera: the renderer places voxels by the
+// transform, not by their order in the file, as 3D Slicer does.
+TEST(BrickFormats, AHeadInAnyVoxelOrderRendersTheSame) {
+    TempDir dir;
+    static constexpr double o = 23;
+    struct Order {
+        const char* name;
+        float srow[3][4];
+        std::array<double, 3> (*ras)(double, double, double);
+    } orders[] = {
+        {"ras", {{2, 0, 0, -23}, {0, 2, 0, -23}, {0, 0, 2, -23}},
+         [](double i, double j, double k) { return std::array{2 * i - o, 2 * j - o, 2 * k - o}; }},
+        {"lps", {{-2, 0, 0, 23}, {0, -2, 0, 23}, {0, 0, 2, -23}},
+         [](double i, double j, double k) { return std::array{o - 2 * i, o - 2 * j, 2 * k - o}; }},
+        {"permuted", {{0, 2, 0, -23}, {0, 0, 2, -23}, {2, 0, 0, -23}},
+         [](double i, double j, double k) { return std::array{2 * j - o, 2 * k - o, 2 * i - o}; }},
+    };
+    std::string first;
+    for (const Order& ord : orders) {
+        SCOPED_TRACE(ord.name);
+        const std::string nii = dir.file(std::string(ord.name) + ".nii");
+        const std::string vol = dir.file(std::string(ord.name) + ".vmdsm");
+        const std::string png = dir.file(std::string(ord.name) + ".png");
+        writeFile(nii, niftiHead(ord.srow, ord.ras));
+        const RunResult b = runVmdsm("brick " + nii + " --quiet -o " + vol);
+        ASSERT_EQ(b.status, 0) << b.err;
+        const RunResult r = runVmdsm("render " + vol + " -o " + png +
+                                     " --width 96 --height 96 --isovalue 100 --threads 2");
+        ASSERT_EQ(r.status, 0) << r.err;
+        const std::string image = readFile(png);
+        ASSERT_GT(image.size(), 100u);
+        if (first.empty()) first = image;
+        else EXPECT_TRUE(image == first) << ord.name << " renders another image than ras";
+    }
 }
 
 TEST(BrickFormats, VtkXmlArraysAndBadBase64) {
