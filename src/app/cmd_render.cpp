@@ -48,11 +48,12 @@ struct RenderOptions {
     int width = 0, height = 0, tile = 0, repeat = 1;
     unsigned threads = 0;
     bool exr = false, noMacrocells = false, macrocells = false;
-    std::vector<double> isovalues, colors, eye, target, up, background, mipWindow, mipColor,
+    std::vector<double> isovalues, colors, opacities, eye, target, up, background, mipWindow, mipColor,
         depthCueColor, dvrWindow;
     std::string transferFunction;  // a colour map's name or a JSON file
     std::string dvrMethod;
-    double dvrStep = 0, earlyTermination = 0, dvrUnitDistance = 0;
+    double dvrStep = 0, earlyTermination = 0, dvrUnitDistance = 0, surfaceEarlyTermination = 0;
+    int samplesPerPixel = 0;
     bool dvrShading = false;
     std::vector<std::string> lights;
     double fov = 0, cameraHeight = 0, ambient = 0, diffuse = 0, specular = 0, shininess = 0,
@@ -189,6 +190,19 @@ Status applyOverrides(const RenderOptions& o, render::Scene& s) {
         for (size_t i = 0; i < o.colors.size() / 3; ++i)
             f.surfaces[i].color = {o.colors[3 * i], o.colors[3 * i + 1], o.colors[3 * i + 2]};
     }
+    if (!o.opacities.empty()) {
+        if (o.opacities.size() > f.surfaces.size())
+            return fail("--opacity: ", o.opacities.size(), " opacities for ", f.surfaces.size(),
+                        " surface(s)");
+        for (size_t i = 0; i < o.opacities.size(); ++i) {
+            if (!(o.opacities[i] >= 0 && o.opacities[i] <= 1))
+                return fail("--opacity[", i, "]: ", (std::ostringstream() << o.opacities[i]).str(),
+                            " must be in [0, 1]");
+            f.surfaces[i].opacity = o.opacities[i];
+        }
+    }
+    if (o.has("--surface-early-termination")) f.surfaceEarlyTermination = o.surfaceEarlyTermination;
+    if (o.has("--samples-per-pixel")) f.samplesPerPixel = o.samplesPerPixel;
     if (!o.eye.empty()) {
         VMDSM_TRY(vec3From(o.eye, "--eye", f.camera.eye));
         s.hasEye = true;
@@ -554,6 +568,16 @@ void addRenderCommand(CLI::App& app, int& exitCode) {
     cmd->add_option("--color", o->colors,
                     "Surface colours r,g,b[,r,g,b...] in [0, 1], one per isovalue in order")
         ->delimiter(',')->group(what);
+    cmd->add_option("--opacity", o->opacities,
+                    "Surface opacities a[,a...] in [0, 1], one per isovalue in order (default 1; "
+                    "any below 1: every crossing composited front to back)")
+        ->delimiter(',')->group(what);
+    cmd->add_option("--surface-early-termination", o->surfaceEarlyTermination,
+                    "Transparent surfaces: stop a ray at this opacity (default 0.99; 1: never)")
+        ->check(CLI::Range(0.0, 1.0))->group(what);
+    cmd->add_option("--samples-per-pixel", o->samplesPerPixel,
+                    "Antialiasing: rays per pixel at stratified positions (default 1)")
+        ->check(CLI::Range(1, 256))->group(what);
     cmd->add_option("--mip-window", o->mipWindow,
                     "MIP: value window LO,HI (default: the data range)")
         ->delimiter(',')->group(what);

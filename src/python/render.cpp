@@ -50,7 +50,8 @@ py::dict resolvedScene(const nlohmann::json& given, const render::Scene& scene,
         nlohmann::json s = nlohmann::json::array();
         for (const render::Surface& sf : f.surfaces)
             s.push_back({{"isovalue", sf.isovalue},
-                         {"color", {sf.color.x, sf.color.y, sf.color.z}}});
+                         {"color", {sf.color.x, sf.color.y, sf.color.z}},
+                         {"opacity", sf.opacity}});
         j["surfaces"] = s;
     }
     j["camera"] = render::cameraToJson(f.camera);
@@ -72,6 +73,8 @@ py::dict countersDict(const render::RenderCounters& c) {
     d["load_cells_calls"] = c.loadCellsCalls;
     d["root_iterations"] = c.rootIterations;
     d["degenerate_normals"] = c.degenerateNormals;
+    d["samples"] = c.samples;
+    d["surface_crossings"] = c.surfaceCrossings;
     return d;
 }
 

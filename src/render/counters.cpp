@@ -22,6 +22,7 @@ std::string RenderCounters::toString() const {
     line("root_iterations", rootIterations);
     line("degenerate_normals", degenerateNormals);
     line("samples", samples);
+    line("surface_crossings", surfaceCrossings);
     return s;
 }
 

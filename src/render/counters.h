@@ -25,6 +25,7 @@ struct RenderCounters {
     uint64_t rootIterations = 0;     // refinement iterations of the exact methods
     uint64_t degenerateNormals = 0;  // hits where the gradient vanished (normal faces the ray)
     uint64_t samples = 0;            // DVR: samples classified through the transfer function
+    uint64_t surfaceCrossings = 0;   // transparent surfaces: crossings composited (primary rays)
 
     RenderCounters& operator+=(const RenderCounters& o) {
         primaryRays += o.primaryRays;
@@ -39,6 +40,7 @@ struct RenderCounters {
         rootIterations += o.rootIterations;
         degenerateNormals += o.degenerateNormals;
         samples += o.samples;
+        surfaceCrossings += o.surfaceCrossings;
         return *this;
     }
     bool operator==(const RenderCounters&) const = default;

@@ -35,6 +35,7 @@ std::string effectsName(Effects e) {
     if (e & effect::kPhong) s += "+phong";
     if (e & effect::kShadows) s += "+shadows";
     if (e & effect::kDepthCue) s += "+depth_cue";
+    if (e & effect::kTransparent) s += "+transparent";
     return s;
 }
 
@@ -127,6 +128,8 @@ Result<FrameContext> FrameContext::create(const FrameSpec& spec, const VolumeVie
         return fail("image.tile: ", spec.tileSize, " must be in 1..4096 pixels");
     if (!validEffects(spec.allEffects()))
         return fail("effects: mip is its own mode and takes no other effect");
+    if (spec.effects & effect::kTransparent)
+        return fail("effects: transparent is implied by a surface's opacity below 1, not chosen");
     if (spec.mode != Mode::kIsosurface && spec.effects != 0)
         return fail("effects: ", effectsName(spec.effects).substr(11), " do not apply to mode \"",
                     spec.mode == Mode::kMip ? "mip" : "dvr", "\" (only to isosurfaces",
@@ -151,8 +154,16 @@ Result<FrameContext> FrameContext::create(const FrameSpec& spec, const VolumeVie
             if (!std::isfinite(spec.surfaces[i].isovalue))
                 return fail(f, ".isovalue: not a finite number");
             VMDSM_TRY(checkColor(spec.surfaces[i].color, f + ".color"));
+            const double a = spec.surfaces[i].opacity;
+            if (!(a >= 0 && a <= 1)) return fail(f, ".opacity: ", num(a), " must be in [0, 1]");
         }
+        const double et = spec.surfaceEarlyTermination;
+        if (!(et > 0 && et <= 1))
+            return fail("surface_early_termination: ", num(et), " must be in (0, 1]");
     }
+    if (spec.samplesPerPixel < 1 || spec.samplesPerPixel > FrameSpec::kMaxSamplesPerPixel)
+        return fail("samples_per_pixel: ", spec.samplesPerPixel, " must be in 1..",
+                    FrameSpec::kMaxSamplesPerPixel);
     VMDSM_TRY(spec.method.validate("method"));
     VMDSM_TRY(checkColor(spec.background, "background"));
     if (!(spec.ambient >= 0) || !std::isfinite(spec.ambient)) return fail("ambient: must be ≥ 0");

@@ -7,7 +7,9 @@
 // Effects are a bitmask. The tile renderer is specialised at compile time for the set enabled
 // (tile_renderer.h dispatches once per frame), so a disabled effect costs nothing: no shadow ray
 // is ever cast when kShadows is off. Lambertian shading is the base of isosurface mode and
-// always on; kMip and kDvr are modes of their own and exclude the surface effects.
+// always on; kMip and kDvr are modes of their own and exclude the surface effects. kTransparent
+// is not chosen but implied: allEffects() sets it when a surface's opacity is below 1, so a scene
+// of opaque surfaces runs the first-hit kernel it always did.
 //
 // The region rendered is the grid's box of voxels [origin, origin + grid.volumeDims()) of a
 // possibly larger volume; the access policy is addressed in global voxel coordinates. Usually
@@ -48,13 +50,16 @@ inline constexpr Effects kDepthCue = 1u << 2;  // blend towards a cue colour wit
 inline constexpr Effects kMip = 1u << 3;       // maximum intensity projection (its own mode)
 inline constexpr Effects kDvr = 1u << 4;       // direct volume rendering (its own mode)
 inline constexpr Effects kGradientShading = 1u << 5;  // DVR: samples lit by their gradient
+// Isosurfaces: every crossing of every surface composited front to back by its opacity (implied
+// by a surface with opacity < 1; shadows then take the transmittance along the shadow ray).
+inline constexpr Effects kTransparent = 1u << 6;
 inline constexpr Effects kAllSurface = kPhong | kShadows | kDepthCue;
 }  // namespace effect
-// True for the sets the renderer is specialised for: any subset of kAllSurface, kMip alone, or
-// kDvr with or without kGradientShading.
+// True for the sets the renderer is specialised for: any subset of kAllSurface with or without
+// kTransparent, kMip alone, or kDvr with or without kGradientShading.
 constexpr bool validEffects(Effects e) {
     return e == effect::kMip || e == effect::kDvr || e == (effect::kDvr | effect::kGradientShading) ||
-           (e & ~effect::kAllSurface) == 0;
+           (e & ~(effect::kAllSurface | effect::kTransparent)) == 0;
 }
 std::string effectsName(Effects e);  // "lambertian+phong+shadows", "mip", "dvr+shading"
 
@@ -73,6 +78,7 @@ inline constexpr int kMaxSurfaces = 8;
 struct Surface {
     double isovalue = 0;
     Vec3 color{0.85, 0.85, 0.85};
+    double opacity = 1.0;  // [0, 1]; below 1 (any surface): the transparent kernel (kTransparent)
 };
 
 enum class LightType { kDirectional, kPoint };
@@ -125,7 +131,11 @@ struct FrameSpec {
     int width = 512, height = 512;
     int tileSize = 16;  // tiles are tileSize² pixels (the last row and column may be smaller)
     Mode mode = Mode::kIsosurface;
-    std::vector<Surface> surfaces = std::vector<Surface>(1);  // 1..kMaxSurfaces; first crossing wins
+    // 1..kMaxSurfaces. All opaque: the first crossing wins. Any with opacity < 1: every crossing
+    // is shaded and composited front to back, until the ray's opacity reaches
+    // surfaceEarlyTermination (1: never; an opaque surface always ends the ray).
+    std::vector<Surface> surfaces = std::vector<Surface>(1);
+    double surfaceEarlyTermination = 0.99;
     std::vector<Light> lights;                 // empty: one headlight along the view direction
     double ambient = 0.15;
     double diffuse = 0.85;
@@ -144,11 +154,20 @@ struct FrameSpec {
     double shadowBias = 0.05;   // shadow rays start this many voxels off the surface
     // Where in each pixel the primary ray goes: (0.5, 0.5) is the centre. Jitter tests move it.
     double pixelOffsetX = 0.5, pixelOffsetY = 0.5;
+    // Antialiasing: rays per pixel, 1..kMaxSamplesPerPixel, at stratified positions fixed per
+    // pixel (the offsets above are then unused); their mean is the pixel.
+    int samplesPerPixel = 1;
+    static constexpr int kMaxSamplesPerPixel = 256;
 
+    bool anyTransparent() const {
+        for (const Surface& s : surfaces)
+            if (!(s.opacity >= 1)) return true;
+        return false;
+    }
     Effects allEffects() const {
         if (mode == Mode::kMip) return effect::kMip;
         if (mode == Mode::kDvr) return effect::kDvr | (dvr.shading ? effect::kGradientShading : 0);
-        return effects;
+        return (effects & ~effect::kTransparent) | (anyTransparent() ? effect::kTransparent : 0);
     }
 };
 

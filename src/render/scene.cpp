@@ -18,6 +18,13 @@ namespace {
 using nlohmann::json;
 namespace fs = std::filesystem;
 
+// Numbers in messages as people write them (1.5, not std::to_string's 1.500000).
+std::string num(double v) {
+    std::ostringstream o;
+    o << v;
+    return o.str();
+}
+
 // Each helper returns an error message without the file prefix; parse() adds it.
 struct Reader {
     Status keys(const json& o, const std::string& where,
@@ -87,7 +94,7 @@ Status parseInto(const json& j, Scene& s) {
                      {"description", "dataset", "mode", "isovalue", "surfaces", "camera", "image",
                       "lights", "ambient", "diffuse", "effects", "phong", "depth_cue", "mip", "dvr",
                       "transfer_function", "background", "method", "view", "macrocells", "packets",
-                      "shadow_bias"}));
+                      "shadow_bias", "surface_early_termination", "samples_per_pixel"}));
     FrameSpec& f = s.frame;
     std::string text;
     VMDSM_TRY(r.string(j, "description", "", text));
@@ -112,14 +119,19 @@ Status parseInto(const json& j, Scene& s) {
     }
     if (j.contains("surfaces")) {
         const json& a = j["surfaces"];
-        if (!a.is_array()) return fail("surfaces: must be an array of {isovalue, color}");
+        if (!a.is_array()) return fail("surfaces: must be an array of {isovalue, color, opacity}");
+        if (a.size() > size_t(kMaxSurfaces))
+            return fail("surfaces: ", a.size(), " surfaces, at most ", kMaxSurfaces);
         for (size_t i = 0; i < a.size(); ++i) {
             const std::string w = "surfaces[" + std::to_string(i) + "]";
-            VMDSM_TRY(r.keys(a[i], w, {"isovalue", "color"}));
+            VMDSM_TRY(r.keys(a[i], w, {"isovalue", "color", "opacity"}));
             if (!a[i].contains("isovalue")) return fail(w, ".isovalue: missing");
             Surface sf{0, defaultSurfaceColor(i)};
             VMDSM_TRY(r.number(a[i], "isovalue", w, sf.isovalue));
             VMDSM_TRY(r.vec3(a[i], "color", w, sf.color));
+            VMDSM_TRY(r.number(a[i], "opacity", w, sf.opacity));
+            if (!(sf.opacity >= 0 && sf.opacity <= 1))
+                return fail(w, ".opacity: ", num(sf.opacity), " must be in [0, 1]");
             f.surfaces.push_back(sf);
             s.isoFields.push_back(w + ".isovalue");
         }
@@ -259,6 +271,21 @@ Status parseInto(const json& j, Scene& s) {
     VMDSM_TRY(r.boolean(j, "macrocells", "", f.useMacrocells));
     VMDSM_TRY(r.boolean(j, "packets", "", f.packets));
     VMDSM_TRY(r.number(j, "shadow_bias", "", f.shadowBias));
+    VMDSM_TRY(r.number(j, "surface_early_termination", "", f.surfaceEarlyTermination));
+    if (!(f.surfaceEarlyTermination > 0 && f.surfaceEarlyTermination <= 1))
+        return fail("surface_early_termination: ", num(f.surfaceEarlyTermination),
+                    " must be in (0, 1]");
+    if (j.contains("samples_per_pixel")) {
+        const json& n = j["samples_per_pixel"];
+        // Checked here in full (the integer reader would clip an absurd count to "out of range").
+        if (!n.is_number_integer())
+            return fail("samples_per_pixel: must be an integer (rays per pixel, 1..",
+                        FrameSpec::kMaxSamplesPerPixel, ")");
+        const int64_t v = n.get<int64_t>();
+        if (v < 1 || v > FrameSpec::kMaxSamplesPerPixel)
+            return fail("samples_per_pixel: ", v, " must be in 1..", FrameSpec::kMaxSamplesPerPixel);
+        f.samplesPerPixel = int(v);
+    }
     return Status::Ok();
 }
 
@@ -281,8 +308,11 @@ unknown key, a wrong type or a bad value is an error naming the file and the fie
   dataset      bricked volume (vmdsm brick, vmdsm gen); relative to the scene file's directory
   mode         "isosurface" (default), "mip" (maximum intensity projection) or "dvr" (direct
                volume rendering: emission-absorption through the transfer function)
-  isovalue     one number, or "surfaces": [{"isovalue": 40, "color": [r, g, b]}, ...] (up to 8);
-               each must lie in the dataset's value range (vmdsm info)
+  isovalue     one number, or "surfaces": [{"isovalue": 40, "color": [r, g, b], "opacity": 1},
+               ...] (up to 8); each must lie in the dataset's value range (vmdsm info). All
+               opaque: the first crossing wins. Any opacity below 1: every crossing is shaded and
+               composited front to back until the ray's opacity reaches
+               surface_early_termination (0.99); shadows pass through by the transmittance
   camera       {"projection": "perspective"|"orthographic", "eye", "target", "up", "fovy" (vertical,
                degrees, 40), "height" (orthographic)}; missing eye/target/up: framing the volume,
                +z up. The camera of a session file or of the viewer works as it is
@@ -303,6 +333,8 @@ unknown key, a wrong type or a bad value is an error naming the file and the fie
                MIP composites the colour over the background by the opacity; DVR's default is a
                grayscale ramp with opacity 0 to 0.1 per voxel, and a colour map without an
                "opacity" curve takes that opacity ramp
+  samples_per_pixel  1 (default) .. 256: antialiasing, rays per pixel at stratified positions
+               fixed per pixel (the image stays the same for any threads or DSM mode)
   ambient 0.15, diffuse 0.85, background [r, g, b], shadow_bias 0.05 (voxels), macrocells true,
   method       "exact" (default), "exact-float", "reference", "neubauer:K", "linear", "sampled:DT"
   view         "shaded" (default), "normal", "tiles", "bricks", "tiles+bricks" (paper Figure 6)

@@ -16,6 +16,22 @@
 // kShadows the shadow code does not exist: RenderCounters::shadowRays stays zero. The method and
 // the diagnostic view stay run-time choices (one predictable branch per cell / per pixel).
 //
+// Transparent surfaces (kTransparent, implied by a surface's opacity below 1): the primary ray
+// lists every crossing of every surface in ray order (Traverser::crossings), until its opacity
+// reaches FrameSpec::surfaceEarlyTermination; then each is shaded as an opaque hit would be
+// (its colour clamped, as an opaque pixel's) and composited front to back over the background:
+// C = Σ T_i·a_i·c_i + T_n·background, T_i = Π_{j<i} (1 - a_j). Crossings are collected before
+// they are shaded because shading casts shadow rays through the same traverser. Shadows: the
+// light is scaled by the transmittance Π (1 - a) of the crossings between the point and the
+// light (an opaque surface: 0), the shadow ray stopping at the same threshold. Without
+// kTransparent none of this exists: the first crossing wins, as it always did (and one opaque
+// surface in the transparent kernel gives that pixel bitwise: 1·c + 0·background).
+//
+// Antialiasing (FrameSpec::samplesPerPixel = N > 1): N rays per pixel at correlated
+// multi-jittered positions fixed per pixel (pixel_samples.h), their colours averaged; the pixel's
+// depth, normal, value and surface are its first sample's that hit. N = 1 is the single ray
+// through the spec's pixel offset, as before.
+//
 // Determinism: a pixel depends only on the frame and its own coordinates, never on the thread,
 // the tile order or the policy's batching, so images are identical for any thread count; the
 // counters are sums of per-pixel counts (the Access Many counters depend on batching, by design).
@@ -40,6 +56,7 @@
 #include "render/frame_spec.h"
 #include "render/framebuffer.h"
 #include "render/packet.h"
+#include "render/pixel_samples.h"
 #include "render/thread_pool.h"
 #include "render/traversal.h"
 #include "volume/voxel_access.h"
@@ -87,6 +104,7 @@ private:
     RenderCounters counters_;
     TraversalScratch scratch_;
     Traverser<A> traverser_;  // refers to setup_, counters_ and scratch_
+    std::vector<Crossing> crossings_;  // transparent surfaces: one primary ray's, reused
     Effects effects_ = 0;
     void (*renderTile_)(TileRenderer&, const Tile&, Framebuffer&) = nullptr;
     Pixel (*renderPixel_)(TileRenderer&, int, int) = nullptr;
@@ -114,6 +132,7 @@ struct TileKernel {
     static_assert(validEffects(E));
     static constexpr bool kMip = (E & effect::kMip) != 0;
     static constexpr bool kDvr = (E & effect::kDvr) != 0;
+    static constexpr bool kTransparent = (E & effect::kTransparent) != 0;
 
     // DVR's sample shading (dvrCell): Lambert by the gradient with the frame's lights, two-sided,
     // when E has kGradientShading; else the transfer function's colour as it is.
@@ -153,7 +172,8 @@ struct TileKernel {
         const int x0 = std::max(tile.x0, out.originX()), x1 = std::min(tile.x1, out.originX() + out.width());
         const int y0 = std::max(tile.y0, out.originY()), y1 = std::min(tile.y1, out.originY() + out.height());
         if constexpr (!kMip) {
-            if (r.frame_->spec().packets) return renderTilePackets(r, tile, out, x0, x1, y0, y1);
+            if (r.frame_->spec().packets && r.frame_->spec().samplesPerPixel == 1)
+                return renderTilePackets(r, tile, out, x0, x1, y0, y1);
         }
         for (int y = y0; y < y1; ++y)
             for (int x = x0; x < x1; ++x) out.at(x, y) = pixel(r, x, y, tile);
@@ -232,8 +252,27 @@ struct TileKernel {
 
     static Pixel pixel(TileRenderer<A>& r, int x, int y, const Tile& tile) {
         const FrameContext& f = *r.frame_;
+        const int n = f.spec().samplesPerPixel;
+        if (n == 1) return pixelRay(r, f.primaryRay(x, y), tile);
+        double sum[3] = {0, 0, 0};
+        Pixel out;
+        bool aux = false;
+        for (int s = 0; s < n; ++s) {
+            const PixelOffset o = pixelSample(uint32_t(s), uint32_t(n), x, y);
+            const Pixel p = pixelRay(r, f.camera().ray(x + o.x, y + o.y), tile);
+            for (int i = 0; i < 3; ++i) sum[i] += double(p.rgb[i]);
+            if (s == 0 || (!aux && p.hit())) {
+                out = p;
+                aux = p.hit();
+            }
+        }
+        for (int i = 0; i < 3; ++i) out.rgb[i] = float(sum[i] / double(n));
+        return out;
+    }
+
+    static Pixel pixelRay(TileRenderer<A>& r, const Ray& ray, const Tile& tile) {
+        const FrameContext& f = *r.frame_;
         const FrameSpec& spec = f.spec();
-        const Ray ray = f.primaryRay(x, y);
         ++r.counters_.primaryRays;
         Pixel px;
         setColor(px, spec.background);
@@ -276,22 +315,71 @@ struct TileKernel {
             px.value = float(m->value);
             px.surface = 0;
             return px;
+        } else if constexpr (kTransparent) {
+            std::vector<Crossing>& xs = r.crossings_;
+            xs.clear();
+            double T = 1;
+            const double stopT = 1.0 - spec.surfaceEarlyTermination;
+            r.traverser_.crossings(ray, 0.0, std::numeric_limits<double>::infinity(),
+                                   [&](const Crossing& c) {
+                                       ++r.counters_.surfaceCrossings;
+                                       const double a = spec.surfaces[size_t(c.surface)].opacity;
+                                       if (!(a > 0)) return true;  // invisible: nothing to shade
+                                       xs.push_back(c);
+                                       T *= 1.0 - a;
+                                       return T > stopT;
+                                   });
+            if (xs.empty()) return px;
+            ++r.counters_.hits;
+            setHit(px, f, xs[0]);
+            Vec3 c(0.0);
+            T = 1;
+            for (const Crossing& h : xs) {
+                const double a = spec.surfaces[size_t(h.surface)].opacity;
+                c += surfaceColor(r, ray, h, bricksView, tileLight) * (T * a);
+                T *= 1.0 - a;
+            }
+            c += spec.background * T;
+            setColor(px, clampColor(c));
+            return px;
         } else {
             auto hit = r.traverser_.first(ray);
             if (!hit) return px;
             ++r.counters_.hits;
-            px.depth = hit->t;
-            px.value = float(spec.surfaces[size_t(hit->surface)].isovalue);
-            px.surface = hit->surface;
-            const Vec3 n = f.normalToWorld(hit->normal);
-            for (int i = 0; i < 3; ++i) px.normal[i] = float(n[i]);
-            if (spec.view == View::kNormal) {
-                setColor(px, clampColor(Vec3(0.5) + 0.5 * n));
-                return px;
-            }
-            setColor(px, clampColor(shade(r, ray, *hit, bricksView) * tileLight));
+            setHit(px, f, *hit);
+            setColor(px, surfaceColor(r, ray, *hit, bricksView, tileLight));
             return px;
         }
+    }
+
+    static void setHit(Pixel& px, const FrameContext& f, const Crossing& hit) {
+        px.depth = hit.t;
+        px.value = float(f.spec().surfaces[size_t(hit.surface)].isovalue);
+        px.surface = hit.surface;
+        const Vec3 n = f.normalToWorld(hit.normal);
+        for (int i = 0; i < 3; ++i) px.normal[i] = float(n[i]);
+    }
+
+    // An opaque hit's colour, clamped to display range (the normal view: the normal as colour).
+    static Vec3 surfaceColor(TileRenderer<A>& r, const Ray& ray, const Crossing& hit,
+                             bool bricksView, double tileLight) {
+        if (r.frame_->spec().view == View::kNormal)
+            return clampColor(Vec3(0.5) + 0.5 * r.frame_->normalToWorld(hit.normal));
+        return clampColor(shade(r, ray, hit, bricksView) * tileLight);
+    }
+
+    // Transparent surfaces: the fraction of light that passes the crossings of `ray` in
+    // [0, tmax], Π (1 - opacity); stops (as primary rays do) once it is at most
+    // 1 - surfaceEarlyTermination, and at once behind an opaque surface.
+    static double transmittance(TileRenderer<A>& r, const Ray& ray, double tmax) {
+        const FrameSpec& spec = r.frame_->spec();
+        const double stopT = 1.0 - spec.surfaceEarlyTermination;
+        double T = 1;
+        r.traverser_.crossings(ray, 0.0, tmax, [&](const Crossing& c) {
+            T *= 1.0 - spec.surfaces[size_t(c.surface)].opacity;
+            return T > stopT && T > 0;
+        });
+        return T;
     }
 
     // Lambertian (always), then Phong highlights, hard shadows and depth cueing as E says.
@@ -316,17 +404,32 @@ struct TileKernel {
             }
             const double ndl = n.x * L.x + n.y * L.y + n.z * L.z;
             if (!(ndl > 0)) continue;
+            [[maybe_unused]] double pass = 1;  // transparent shadows: the light's transmittance
             if constexpr ((E & effect::kShadows) != 0) {
                 ++r.counters_.shadowRays;
                 const double bias = f.shadowBiasWorld();
                 const Ray shadow{pos + n * bias, L};
-                if (r.traverser_.first(shadow, 0.0, dist - bias)) continue;
+                if constexpr (kTransparent) {
+                    pass = transmittance(r, shadow, dist - bias);
+                    if (!(pass > 0)) continue;
+                } else if (r.traverser_.first(shadow, 0.0, dist - bias)) {
+                    continue;
+                }
             }
-            c += base * l.radiance * (spec.diffuse * ndl);
+            if constexpr (kTransparent)
+                c += base * l.radiance * (spec.diffuse * ndl * pass);
+            else
+                c += base * l.radiance * (spec.diffuse * ndl);
             if constexpr ((E & effect::kPhong) != 0) {
                 const Vec3 R = n * (2.0 * ndl) - L;
                 const double rv = -(R.x * ray.dir.x + R.y * ray.dir.y + R.z * ray.dir.z);
-                if (rv > 0) c += l.radiance * (spec.phong.specular * std::pow(rv, spec.phong.shininess));
+                if constexpr (kTransparent) {
+                    if (rv > 0)
+                        c += l.radiance *
+                             (spec.phong.specular * std::pow(rv, spec.phong.shininess) * pass);
+                } else if (rv > 0) {
+                    c += l.radiance * (spec.phong.specular * std::pow(rv, spec.phong.shininess));
+                }
             }
         }
         if constexpr ((E & effect::kDepthCue) != 0) {
@@ -366,6 +469,16 @@ void TileRenderer<A>::setFrame(const FrameContext& frame) {
         case kMip: bind<kMip>(); break;
         case kDvr: bind<kDvr>(); break;
         case kDvr | kGradientShading: bind<kDvr | kGradientShading>(); break;
+        case kTransparent: bind<kTransparent>(); break;
+        case kTransparent | kPhong: bind<kTransparent | kPhong>(); break;
+        case kTransparent | kShadows: bind<kTransparent | kShadows>(); break;
+        case kTransparent | kPhong | kShadows: bind<kTransparent | kPhong | kShadows>(); break;
+        case kTransparent | kDepthCue: bind<kTransparent | kDepthCue>(); break;
+        case kTransparent | kPhong | kDepthCue: bind<kTransparent | kPhong | kDepthCue>(); break;
+        case kTransparent | kShadows | kDepthCue: bind<kTransparent | kShadows | kDepthCue>(); break;
+        case kTransparent | kPhong | kShadows | kDepthCue:
+            bind<kTransparent | kPhong | kShadows | kDepthCue>();
+            break;
         default: bind<kNone>(); break;  // FrameContext::create rejects other sets
     }
 }

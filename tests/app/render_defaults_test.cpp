@@ -127,6 +127,14 @@ TEST_F(RenderDefaults, EverySceneFieldCanComeFromAnOption) {
          "--depth-cue-start 30 --depth-cue-end 60 --depth-cue-strength 0.5 "
          "--depth-cue-color 0.3,0.3,0.3 --background 0.1,0.2,0.3 --method linear --view shaded "
          "--no-macrocells --shadow-bias 0.1"},
+        {"transparent",
+         R"({"surfaces": [{"isovalue": 0.1, "color": [0.2, 0.6, 0.9], "opacity": 0.4},
+                          {"isovalue": 0.6, "opacity": 0.7}],
+             "surface_early_termination": 0.95, "samples_per_pixel": 4,
+             "effects": ["phong", "shadows"], "image": {"width": 32, "height": 24}})",
+         "--isovalue 0.1,0.6 --color 0.2,0.6,0.9 --opacity 0.4,0.7 "
+         "--surface-early-termination 0.95 --samples-per-pixel 4 --effects phong,shadows "
+         "--width 32 --height 24"},
         {"mip",
          R"({"mode": "mip", "mip": {"window": [0.1, 0.9], "color": [1, 0.5, 0.2]},
              "camera": {"projection": "orthographic", "height": 30},

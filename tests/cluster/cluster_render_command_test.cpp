@@ -165,6 +165,45 @@ TEST_F(ClusterCommand, DvrOverLaunchEqualsTheOneProcessImageInEveryMode) {
     }
 }
 
+TEST_F(ClusterCommand, TransparentSurfacesOverLaunchEqualTheOneProcessImageInEveryMode) {
+    // Every crossing of three surfaces composited, shadows through them, 4 samples per pixel:
+    // each rank reads the same cells in the same order whatever the DSM.
+    makeScene();
+    const fs::path scene = dir_ / "transparent.json";
+    std::ofstream(scene) << R"({"dataset": "vol.vmdsm",
+        "surfaces": [{"isovalue": 90, "color": [0.9, 0.8, 0.7], "opacity": 0.3},
+                     {"isovalue": 128, "color": [0.9, 0.3, 0.2], "opacity": 0.5},
+                     {"isovalue": 170, "color": [0.2, 0.4, 0.9]}],
+        "camera": {"eye": [130, -60, 95], "up": [0, 0, 1], "fovy": 38},
+        "image": {"width": 64, "height": 48, "tile": 8}, "samples_per_pixel": 4,
+        "effects": ["lambertian", "phong", "shadows"]})";
+    auto ref = run({exe_, "render", scene.string(), "-o", (dir_ / "ref.exr").string(), "--threads",
+                    "2"},
+                   "ref");
+    ASSERT_EQ(ref.status, 0) << ref.output;
+    EXPECT_NE(ref.output.find("lambertian+phong+shadows+transparent"), std::string::npos)
+        << ref.output;
+    const auto refImg = image(dir_ / "ref.exr");
+    ASSERT_GT(lit(refImg), 200u) << "the reference shows no surface";
+    const std::vector<std::vector<std::string>> modes = {
+        {"--dsm", "page", "--cache-bytes", "64k"},
+        {"--dsm", "object", "--access", "many", "--cache-bytes", "128k", "--threads", "1"},
+        {"--dsm", "object", "--access", "1", "--cache-bytes", "128k"},
+        {"--dsm", "replicated"},
+    };
+    for (const auto& m : modes) {
+        const std::string name = m[1] + (m.size() > 3 && m[2] == "--access" ? "-" + m[3] : "");
+        std::vector<std::string> cmd{exe_, "render", scene.string(), "-o",
+                                     (dir_ / (name + ".exr")).string(), "--quiet"};
+        cmd.insert(cmd.end(), m.begin(), m.end());
+        auto r = run(launch(3, cmd), name);
+        ASSERT_EQ(r.status, 0) << name << ":\n" << r.output;
+        const auto img = image(dir_ / (name + ".exr"));
+        ASSERT_EQ(img.data.size(), refImg.data.size()) << name;
+        EXPECT_TRUE(img.data == refImg.data) << name << ": differs from the one-process render";
+    }
+}
+
 TEST_F(ClusterCommand, RenderOverAHostFileEqualsTheOneProcessImage) {
     const std::string scene = makeScene();
     auto ref = run({exe_, "render", scene, "-o", (dir_ / "ref.exr").string()}, "ref");

@@ -109,7 +109,9 @@ TEST(Scene, CameraFovyTheOldFovAndTheDefault) {
 TEST(Scene, BadInputNamesTheField) {
     expectError(R"({"isovalue": 1, "colour": [1,1,1]})", "colour: unknown field");
     expectError(R"({"isovalue": 1, "camera": {"fvoy": 30}})", "camera: unknown field \"fvoy\"");
-    expectError(R"({"surfaces": [{"isovalue": 1, "opacity": 0.5}]})", "surfaces[0].opacity: unknown field");
+    expectError(R"({"surfaces": [{"isovalue": 1, "alpha": 0.5}]})", "surfaces[0].alpha: unknown field");
+    expectError(R"({"surfaces": [{"isovalue": 1, "opacity": 1.5}]})",
+                "surfaces[0].opacity: 1.5 must be in [0, 1]");
     expectError(R"({"isovalue": 1, "lights": [{"type": "spot", "direction": [0,0,1]}]})",
                 "lights[0].type: unknown light type \"spot\"");
     expectError(R"({"isovalue": 1, "lights": [{"type": "point"}]})", "lights[0].position: missing");
