@@ -10,6 +10,8 @@
 //   sampled/no-mc         fixed step dt, every cell walked: the plain ray caster (the baseline)
 //   phong, shadows, depthcue, all3   Lambertian plus the effect(s), macrocells, exact
 //   mip, mip/no-mc        maximum intensity projection with and without macrocell skipping
+//   dvr, dvr/preint       direct volume rendering at step --dt, sampled and pre-integrated,
+//                         through a grayscale ramp (--dvr-ramp), early termination at 0.99
 //   packets               lambertian through the packet path (FrameSpec::packets); its
 //                         vs_lambertian is packet time / scalar time, and its image is checked
 //                         bitwise against lambertian's. Scalar vs packets alone: --only packets
@@ -19,10 +21,14 @@
 // time, which a loaded machine does not inflate, and (b) with --threads > 0, on a
 // RenderThreadPool of that many threads through renderFrame, timing wall time. Medians of
 // --repeat. Counters per ray prove where the time goes (cells visited, voxel reads, shadow rays).
+// With --save-images DIR each variant's image is written as DIR/<scene>-<variant>.exr and as raw
+// float32 RGB rows from the top (.rgbf32, for bench/render/vtk_compare.py), and the DVR variants
+// are compared (RMSE, max) against a pre-integrated render at --dvr-reference-step.
 //
 //   build/h-bench/bench/render_perf_bench --scene ../shared/datasets/bonsai_ct_uint8/bonsai.nii.gz@40
 //       --scene build/h-bench/data/rm512.vmdsm@127.5 --csv docs/performance.csv  (one line)
 #include <algorithm>
+#include <cmath>
 #include <chrono>
 #include <cstdio>
 #include <fstream>
@@ -33,7 +39,9 @@
 
 #include "bench_common.h"
 #include "bench_volume.h"
+#include "render/image_io.h"
 #include "render/tile_renderer.h"
+#include "render/transfer_function.h"
 
 using namespace vmdsm;
 using namespace vmdsm::render;
@@ -47,7 +55,29 @@ struct Variant {
     Mode mode = Mode::kIsosurface;
     Effects effects = effect::kNone;
     bool packets = false;  // FrameSpec::packets (the packet path; compared with lambertian)
+    bool preintegrated = false;  // DVR only
 };
+
+// Root-mean-square and maximum difference over every pixel's RGB.
+std::pair<double, double> imageError(const Framebuffer& a, const Framebuffer& b) {
+    double sum = 0, mx = 0;
+    for (int y = 0; y < a.height(); ++y)
+        for (int x = 0; x < a.width(); ++x)
+            for (int c = 0; c < 3; ++c) {
+                const double d = std::fabs(double(a.at(x, y).rgb[c]) - double(b.at(x, y).rgb[c]));
+                sum += d * d;
+                mx = std::max(mx, d);
+            }
+    return {std::sqrt(sum / (3.0 * double(a.width()) * double(a.height()))), mx};
+}
+
+bool writeRawRgb(const Framebuffer& fb, const std::string& path) {
+    std::ofstream f(path, std::ios::binary);
+    for (int y = 0; y < fb.height(); ++y)
+        for (int x = 0; x < fb.width(); ++x)
+            f.write(reinterpret_cast<const char*>(fb.at(x, y).rgb), 3 * sizeof(float));
+    return bool(f);
+}
 
 struct Result_ {
     std::vector<double> cpu, wall, pool;
@@ -64,7 +94,9 @@ int main(int argc, char** argv) {
     int width = 512, height = 512, repeat = 3;
     unsigned threads = 2;
     double dt = 0.5;
-    std::string csvPath, cacheDir = "build/h-bench/data";
+    std::string csvPath, cacheDir = "build/h-bench/data", imageDir;
+    std::vector<double> dvrRamp;
+    double dvrReferenceStep = 0.05;
     std::vector<double> from{-0.8, 0.55, 0.45};
     app.add_option("--scene", scenes, "VOLUME[@ISO], repeatable")->required();
     app.add_option("--only", only, "Run only these variants (names as printed)");
@@ -76,6 +108,14 @@ int main(int argc, char** argv) {
     app.add_option("--dt", dt, "Step of the fixed-step variants, voxels")->capture_default_str();
     app.add_option("--from", from, "Camera direction from the volume centre")->expected(3);
     app.add_option("--csv", csvPath, "Append the results as CSV (header written if new)");
+    app.add_option("--dvr-ramp", dvrRamp,
+                   "DVR transfer function: opacity 0 at value LO rising linearly to A at HI, "
+                   "grayscale over [LO, HI] (default: the isovalue, the data maximum, 0.2)")
+        ->expected(3);
+    app.add_option("--dvr-reference-step", dvrReferenceStep,
+                   "Step of the pre-integrated DVR reference for --save-images")
+        ->capture_default_str();
+    app.add_option("--save-images", imageDir, "Write every variant's image into this directory");
     app.add_option("--cache", cacheDir, "Where imported volumes are bricked")->capture_default_str();
     CLI11_PARSE(app, argc, argv);
 
@@ -91,6 +131,8 @@ int main(int argc, char** argv) {
         {"mip", Method::exact(), true, Mode::kMip},
         {"mip/no-mc", Method::exact(), false, Mode::kMip},
         {"packets", Method::exact(), true, Mode::kIsosurface, effect::kNone, true},
+        {"dvr", Method::exact(), true, Mode::kDvr},
+        {"dvr/preint", Method::exact(), true, Mode::kDvr, effect::kNone, false, true},
     };
     if (!only.empty()) {
         std::vector<Variant> keep;
@@ -151,9 +193,25 @@ int main(int argc, char** argv) {
         sun.direction = Vec3(-0.3, -0.8, -0.6) - Vec3(from[0], from[1], from[2]);  // travels
         base.lights = {sun};
 
+        {
+            const double lo = dvrRamp.empty() ? iso : dvrRamp[0];
+            const double hi = dvrRamp.empty() ? vol.valueMax : dvrRamp[1];
+            const double a = dvrRamp.empty() ? 0.2 : dvrRamp[2];
+            auto tf = TransferFunction::fromPoints({{0, Vec3(0.0), 0}, {1, Vec3(1.0), a}},
+                                                   "--dvr-ramp");
+            if (!tf.ok()) {
+                std::fprintf(stderr, "render_perf_bench: %s\n", tf.message().c_str());
+                return 1;
+            }
+            base.dvr.transfer = std::make_shared<const TransferFunction>(std::move(*tf));
+            base.dvr.lo = lo;
+            base.dvr.hi = hi;
+            base.dvr.step = dt;
+        }
         std::vector<FrameContext> frames;
         for (const Variant& v : variants) {
             FrameSpec s = base;
+            s.dvr.preintegrated = v.preintegrated;
             s.method = v.method;
             s.useMacrocells = v.macrocells;
             s.mode = v.mode;
@@ -214,6 +272,39 @@ int main(int argc, char** argv) {
             std::printf("# %s: image %s the scalar (lambertian) one\n", variants[i].name.c_str(),
                         b.identical(a) ? "bitwise identical to" : "DIFFERS FROM");
         }
+        if (!imageDir.empty()) {
+            FrameSpec rs = base;
+            rs.mode = Mode::kDvr;
+            rs.dvr.preintegrated = true;
+            rs.dvr.step = dvrReferenceStep;
+            rs.dvr.earlyTermination = 1;
+            auto refCtx = FrameContext::create(rs, view);
+            if (!refCtx.ok()) {
+                std::fprintf(stderr, "render_perf_bench: reference: %s\n", refCtx.message().c_str());
+                return 1;
+            }
+            Framebuffer ref(width, height), img(width, height);
+            vol.withAccess([&](auto access) { return bench::renderOnThisThread(*refCtx, access, ref); });
+            auto save = [&](const Framebuffer& image, const std::string& name) {
+                std::string file = name;
+                std::replace(file.begin(), file.end(), '/', '_');
+                const std::string stem = imageDir + "/" + vol.name + "-" + file;
+                if (Status st = writeImage(image, stem + ".exr"); !st.ok())
+                    std::fprintf(stderr, "render_perf_bench: %s\n", st.error().message.c_str());
+                if (!writeRawRgb(image, stem + ".rgbf32"))
+                    std::fprintf(stderr, "render_perf_bench: %s.rgbf32: write failed\n", stem.c_str());
+            };
+            save(ref, "dvr-reference");
+            for (size_t i = 0; i < variants.size(); ++i) {
+                vol.withAccess([&](auto access) { return bench::renderOnThisThread(frames[i], access, img); });
+                save(img, variants[i].name);
+                if (variants[i].mode != Mode::kDvr) continue;
+                const auto [rmse, mx] = imageError(img, ref);
+                std::printf("# %s against the pre-integrated dt=%g reference: RMSE %.5f, max %.4f\n",
+                            variants[i].name.c_str(), dvrReferenceStep, rmse, mx);
+            }
+            std::printf("# images in %s\n", imageDir.c_str());
+        }
         auto idx = [&](const std::string& n) -> int {
             for (size_t i = 0; i < variants.size(); ++i)
                 if (variants[i].name == n) return int(i);
@@ -245,7 +336,7 @@ int main(int argc, char** argv) {
                               "%.2f,%.2f,%.3f,%llu,%llu,\"%s | %s\"\n",
                               vol.name.c_str(), dimsText, iso, v.name.c_str(), v.method.name().c_str(),
                               int(v.macrocells),
-                              v.mode == Mode::kMip ? "mip" : effectsName(v.effects).c_str(), width,
+                              v.mode == Mode::kMip ? "mip" : v.mode == Mode::kDvr ? "dvr" : effectsName(v.effects).c_str(), width,
                               height, cpu * 1e3, 1.0 / cpu, wall * 1e3, threads, pw * 1e3,
                               pw > 0 ? 1.0 / pw : 0.0, vsBase, vsLam, r.coldWall * 1e3,
                               double(c.cellsVisited) / rays, double(c.voxelReads) / rays,
