@@ -43,7 +43,7 @@ p.add_argument("--cache", default=None, help="cache budget per worker (default: 
 p.add_argument("--subsample", type=int, default=8, help="replay every k-th frame of fig9")
 p.add_argument("--table-frames", type=int, default=12, help="frames per table run")
 p.add_argument("--timestep", type=int, default=270)
-p.add_argument("--only", default="", help="comma list: t2,t3,t4,t5,t6,fig,steady,scaling,targets "
+p.add_argument("--only", default="", help="comma list: t2,t3,t4,t5,t6,fig,steady,dvr,scaling,targets "
                "(default: all but targets)")
 p.add_argument("--scaling-nodes", default="1,2,4,8", help="worker counts for the scaling runs")
 p.add_argument("--net", choices=["loopback", "netns"], default="loopback",
@@ -253,6 +253,27 @@ if want("steady"):
     for k, v in st.items():
         md.append(f"| {k} | {v:.3f} |")
 
+if want("dvr"):
+    # Direct volume rendering (issue 15 item 5): the same session, every view rendered as DVR
+    # through a viridis map whose opacity rises over the upper half of the data range. DVR reads
+    # every visible cell along a ray, not up to the first hit, so it touches many more bricks.
+    scene = os.path.join(a.out, "dvr-scene.json")
+    with open(scene, "w") as f:
+        json.dump({"mode": "dvr", "transfer_function": {"colormap": "viridis",
+                                                        "opacity": [[0, 0], [0.5, 0], [1, 0.25]]},
+                   "dvr": {"step": 0.5}}, f)
+    dvr_rows = {}
+    for mname, m in [("replicated", REP), ("object", OBJ), ("page", PAGE)]:
+        rows, s = run(f"dvr-{mname}", extra=m + ["--scene", scene])
+        dvr_rows[mname] = rows
+        results[f"dvr-{mname}"] = fps(rows)
+    md.append("\n### DVR session (every %d-th frame of builtin:fig9, `mode: dvr`, step 0.5, %s)\n\n"
+              "| mode | session average f/s | MB fetched / frame | vs object |\n|---|---|---|---|"
+              % (a.subsample, os.path.basename(scene)))
+    for k, rows in dvr_rows.items():
+        md.append(f"| {k} | {fps(rows):.3f} | {mean(rows,'fetched_bytes')/1e6:.3f} | "
+                  f"{fps(rows)/max(fps(dvr_rows['object']), 1e-12):.2f} |")
+
 if want("scaling"):
     md.append("\n### Scaling (page DSM, session subsampled x%d): workers x threads per worker\n\n| workers | threads | f/s |\n|---|---|---|" % (a.subsample * 2))
     saved = a.threads
@@ -338,10 +359,11 @@ md.append("\n### Headline ratios (this run)\n")
 def ratio(x, y, label, target):
     if x in results and y in results and results[y] > 0:
         r = results[x] / results[y]
-        md.append(f"- {label}: **{r:.2f}** (target {target})")
+        md.append(f"- {label}: **{r:.2f}**" + (f" (target {target})" if target else ""))
         results["ratio " + label] = r
 ratio("steady-page", "steady-replicated", "page DSM steady-state f/s / replicated", ">= 0.90")
 ratio("session-page", "session-object", "page DSM session average / object DSM (Access Many, direct)", ">= 2")
+ratio("dvr-page", "dvr-object", "DVR session: page DSM / object DSM (Access Many, direct)", "")
 ratio("t2-many", "t2-1", "object DSM Access Many / Access 1", ">= 10")
 md.append("\n### Load average (1, 5, 15 min) around each run\n\n| run | before | after |\n|---|---|---|")
 for name, l0, l1 in loads:
