@@ -10,6 +10,7 @@
 //   sampled/no-mc         fixed step dt, every cell walked: the plain ray caster (the baseline)
 //   phong, shadows, depthcue, all3   Lambertian plus the effect(s), macrocells, exact
 //   mip, mip/no-mc        maximum intensity projection with and without macrocell skipping
+//   smooth-normals        lambertian with Normals::kSmooth (central differences interpolated)
 //   dvr, dvr/preint       direct volume rendering at step --dt, sampled and pre-integrated,
 //                         through a grayscale ramp (--dvr-ramp), early termination at 0.99
 //   packets               lambertian through the packet path (FrameSpec::packets); its
@@ -56,6 +57,7 @@ struct Variant {
     Effects effects = effect::kNone;
     bool packets = false;  // FrameSpec::packets (the packet path; compared with lambertian)
     bool preintegrated = false;  // DVR only
+    Normals normals = Normals::kCell;
 };
 
 // Root-mean-square and maximum difference over every pixel's RGB.
@@ -131,6 +133,8 @@ int main(int argc, char** argv) {
         {"mip", Method::exact(), true, Mode::kMip},
         {"mip/no-mc", Method::exact(), false, Mode::kMip},
         {"packets", Method::exact(), true, Mode::kIsosurface, effect::kNone, true},
+        {"smooth-normals", Method::exact(), true, Mode::kIsosurface, effect::kNone, false, false,
+         Normals::kSmooth},
         {"dvr", Method::exact(), true, Mode::kDvr},
         {"dvr/preint", Method::exact(), true, Mode::kDvr, effect::kNone, false, true},
     };
@@ -212,6 +216,7 @@ int main(int argc, char** argv) {
         for (const Variant& v : variants) {
             FrameSpec s = base;
             s.dvr.preintegrated = v.preintegrated;
+            s.normals = v.normals;
             s.method = v.method;
             s.useMacrocells = v.macrocells;
             s.mode = v.mode;

@@ -223,7 +223,7 @@ def render(scene=None, *, dataset=None, threads=None, **fields):
               "phong", "depth_cue", "mip", "dvr", "transfer_function", "background", "method",
               "view", ...), a scene file's path, or
               None for the defaults (`vmdsm render DATASET`: the camera framing the data, a
-              headlight, Otsu's isovalue)
+              key and a fill light, Otsu's isovalue)
     dataset   a Dataset or a dataset file's path (else the scene's "dataset")
     threads   render threads (default: the cores, at most 8); the image does not depend on it
     **fields  scene fields given as keywords, replacing the scene's: isovalue=40,

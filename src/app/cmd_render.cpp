@@ -3,7 +3,7 @@
 // PointerAccess), writes PNG (or EXR), prints the frame time and the renderer's counters.
 //
 // Without a scene file the frame is the scene file's defaults: the camera frames the data's
-// bounds (bindScene), a headlight, and the isovalue the viewer starts with (Otsu's threshold of
+// bounds (bindScene), a key and a fill light, and the isovalue the viewer starts with (Otsu's threshold of
 // the value histogram, viewer/frame_source.h), also when a scene file gives no isovalue. Every
 // scene field has a command-line option, which replaces the scene's value and satisfies a field
 // the scene requires (--isovalue for a scene without one). The options are applied to the parsed
@@ -51,7 +51,7 @@ struct RenderOptions {
     std::vector<double> isovalues, colors, opacities, eye, target, up, background, mipWindow, mipColor,
         depthCueColor, dvrWindow;
     std::string transferFunction;  // a colour map's name or a JSON file
-    std::string dvrMethod;
+    std::string dvrMethod, normals;
     double dvrStep = 0, earlyTermination = 0, dvrUnitDistance = 0, surfaceEarlyTermination = 0;
     int samplesPerPixel = 0;
     bool dvrShading = false;
@@ -80,9 +80,15 @@ Status vec3From(const std::vector<double>& v, const char* name, render::Vec3& ou
 }
 
 // --light KIND:X,Y,Z[:INTENSITY[:R,G,B]] with KIND directional (X,Y,Z the direction the light
-// travels) or point (X,Y,Z its position); "headlight" alone means no light of the scene's.
+// travels) or point (X,Y,Z its position); "headlight" alone a light along the view, "default"
+// alone no light of the scene's (so the default key and fill lights).
 Result<std::optional<render::Light>> parseLight(const std::string& spec) {
-    if (spec == "headlight") return std::optional<render::Light>();
+    if (spec == "default") return std::optional<render::Light>();
+    if (spec == "headlight") {
+        render::Light l;
+        l.type = render::LightType::kHeadlight;
+        return std::optional<render::Light>(l);
+    }
     std::vector<std::string> parts;
     for (size_t pos = 0;;) {
         const size_t colon = spec.find(':', pos);
@@ -111,7 +117,7 @@ Result<std::optional<render::Light>> parseLight(const std::string& spec) {
     };
     if (parts.size() < 2 || parts.size() > 4 || (parts[0] != "directional" && parts[0] != "point"))
         return fail(where, ": expected directional:X,Y,Z or point:X,Y,Z, then optionally "
-                           ":INTENSITY and :R,G,B (or headlight)");
+                           ":INTENSITY and :R,G,B (or headlight, or default)");
     render::Light l;
     l.type = parts[0] == "point" ? render::LightType::kPoint : render::LightType::kDirectional;
     std::vector<double> xyz, intensity, rgb;
@@ -139,6 +145,11 @@ Status applyOverrides(const RenderOptions& o, render::Scene& s) {
         auto m = render::Method::parse(o.method);
         if (!m) return fail("--", m.message());  // "--method: ..."
         f.method = *m;
+    }
+    if (!o.normals.empty()) {
+        if (o.normals == "cell") f.normals = render::Normals::kCell;
+        else if (o.normals == "smooth") f.normals = render::Normals::kSmooth;
+        else return fail("--normals: unknown \"", o.normals, "\" (known: cell, smooth)");
     }
     if (!o.view.empty()) {
         auto v = render::parseView(o.view);
@@ -524,7 +535,8 @@ const char* const kRenderOutputHelp =
     "iterations, degenerate normals). The image is the same for any --threads.\n"
     "Without a scene file (or with one that gives no isovalue) the isovalue is Otsu's threshold\n"
     "of the data's histogram (the viewer's first isovalue); the camera frames the data's bounds;\n"
-    "a headlight lights it. Every scene field has an option, which replaces the scene's value.\n"
+    "a key light from above left of the camera and a weak fill light light it. Every scene field\n"
+    "has an option, which replaces the scene's value.\n"
     "Examples: (examples/ holds scenes for the shared data sets, examples/brick.sh bricks them)\n"
     "  vmdsm render bonsai.vmdsm -o out.png\n"
     "  vmdsm render bonsai.vmdsm -o out.png --isovalue 40 --effects phong,shadows --width 1024\n"
@@ -608,6 +620,10 @@ void addRenderCommand(CLI::App& app, int& exitCode) {
     cmd->add_option("--method", o->method,
                     "Intersection: exact | exact-float | reference | neubauer:K | linear | "
                     "sampled:DT (default: the scene's, else exact)")->group(what);
+    cmd->add_option("--normals", o->normals,
+                    "Surface normals: cell (the hit cell's trilinear gradient, the default) | "
+                    "smooth (central differences at the cell's corners, interpolated: no "
+                    "terraces on 8-bit data)")->group(what);
     cmd->add_option("--view", o->view,
                     "shaded | normal | tiles | bricks | tiles+bricks (default: the scene's, else "
                     "shaded)")->group(what);
@@ -632,7 +648,8 @@ void addRenderCommand(CLI::App& app, int& exitCode) {
     cmd->add_option("--light", o->lights,
                     "A light, replacing the scene's (repeat for more): directional:X,Y,Z (the "
                     "direction it travels) or point:X,Y,Z, then :INTENSITY and :R,G,B if wanted; "
-                    "headlight (the default) for none of the scene's")
+                    "headlight (along the view); default for none of the scene's (a key and a "
+                    "fill light, moving with the camera)")
         ->group(shading);
     cmd->add_option("--effects", o->effects,
                     "Comma list replacing the scene's: phong,shadows,depth_cue (lambertian is "

@@ -1,7 +1,7 @@
 // vmdsm.render(): one frame of a scene given as a dict — the scene file's fields (render/scene.h,
 // docs/renderer.md), parsed by the same parser, so a dict that works here works as a scene file
 // and the other way round — rendered on this machine over the mapped dataset, exactly as
-// `vmdsm render` does (the same defaults: the camera framing the data, a headlight, Otsu's
+// `vmdsm render` does (the same defaults: the camera framing the data, a key and a fill light, Otsu's
 // isovalue when the scene gives none), into NumPy arrays:
 //   rgb      (H, W, 3) uint8    the PNG `vmdsm render` writes, byte for byte
 //   rgb_float (H, W, 3) float32 the colour before that 8-bit conversion

@@ -115,6 +115,24 @@ Tile FrameContext::tile(int index) const {
     return t;
 }
 
+std::vector<Light> defaultLights(const Camera& camera) {
+    // Travel directions in the camera's frame: the key light comes from above left of the eye
+    // (so shadows fall down and to the right, visible beside what casts them), the fill from
+    // below right at a quarter of its strength, so the side away from the key still shows its
+    // shape. The viewer's lights are the same (viewer/tile_renderer_source.cpp).
+    const Vec3 f = camera.forward(), r = camera.right(), u = camera.up();
+    auto unit = [](Vec3 v) { return v / std::sqrt(v.x * v.x + v.y * v.y + v.z * v.z); };
+    Light key;
+    key.type = LightType::kDirectional;
+    key.direction = unit(f * 1.0 + r * 0.55 - u * 0.75);
+    key.intensity = 0.95;
+    Light fill;
+    fill.type = LightType::kDirectional;
+    fill.direction = unit(f * 1.0 - r * 0.6 + u * 0.4);
+    fill.intensity = 0.22;
+    return {key, fill};
+}
+
 Result<FrameContext> FrameContext::create(const FrameSpec& spec, const VolumeView& volume) {
     if (!volume.grid) return fail("volume: no macrocell grid");
     for (int a = 0; a < 3; ++a)
@@ -197,13 +215,14 @@ Result<FrameContext> FrameContext::create(const FrameSpec& spec, const VolumeVie
     c.tilesX_ = (spec.width + spec.tileSize - 1) / spec.tileSize;
     c.tilesY_ = (spec.height + spec.tileSize - 1) / spec.tileSize;
 
-    if (spec.lights.empty()) {
-        Vec3 towards = -c.camera_.forward();
-        if (c.mapped_) towards /= norm(towards);
-        c.lights_.push_back({LightType::kDirectional, towards, Vec3(0.0), Vec3(1.0)});
-    }
-    for (size_t i = 0; i < spec.lights.size(); ++i) {
-        const Light& l = spec.lights[i];
+    // Lights are given in the world (the camera's space before mapping), the defaults too.
+    const std::vector<Light> lights = spec.lights.empty() ? defaultLights(*cam) : spec.lights;
+    for (size_t i = 0; i < lights.size(); ++i) {
+        Light l = lights[i];
+        if (l.type == LightType::kHeadlight) {
+            l.type = LightType::kDirectional;
+            l.direction = cam->forward();
+        }
         const std::string f = "lights[" + std::to_string(i) + "]";
         VMDSM_TRY(checkColor(l.color, f + ".color"));
         if (!(l.intensity >= 0) || !std::isfinite(l.intensity))

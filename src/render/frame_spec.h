@@ -81,7 +81,9 @@ struct Surface {
     double opacity = 1.0;  // [0, 1]; below 1 (any surface): the transparent kernel (kTransparent)
 };
 
-enum class LightType { kDirectional, kPoint };
+// kHeadlight: a directional light along the view direction, wherever the camera looks (its
+// direction field is ignored).
+enum class LightType { kDirectional, kPoint, kHeadlight };
 struct Light {
     LightType type = LightType::kDirectional;
     Vec3 direction{0.0, 0.0, -1.0};  // directional: the direction the light travels
@@ -126,6 +128,12 @@ struct DvrParams {
 
 enum class Mode { kIsosurface, kMip, kDvr };
 
+// Surface normals (render/smooth_gradient.h). kCell: the gradient of the hit cell's trilinear
+// field, exact for that field but discontinuous across cell faces (terracing on 8-bit data).
+// kSmooth: central differences at the cell's corners interpolated trilinearly, continuous across
+// faces; 24 more voxel reads per shaded hit.
+enum class Normals { kCell, kSmooth };
+
 struct FrameSpec {
     CameraSpec camera;
     int width = 512, height = 512;
@@ -136,7 +144,9 @@ struct FrameSpec {
     // surfaceEarlyTermination (1: never; an opaque surface always ends the ray).
     std::vector<Surface> surfaces = std::vector<Surface>(1);
     double surfaceEarlyTermination = 0.99;
-    std::vector<Light> lights;                 // empty: one headlight along the view direction
+    // Empty: a key light from above left of the camera and a weak fill light from below right,
+    // both moving with the camera (defaultLights); a headlight would hide every shadow.
+    std::vector<Light> lights;
     double ambient = 0.15;
     double diffuse = 0.85;
     Effects effects = effect::kNone;  // kMip is set from mode
@@ -146,6 +156,7 @@ struct FrameSpec {
     DvrParams dvr;
     Vec3 background{0.08, 0.08, 0.1};
     Method method;
+    Normals normals = Normals::kCell;
     View view = View::kShaded;
     bool useMacrocells = true;  // false: walk every cell (the plain ray caster baseline)
     // Trace primary rays in packets of 8 (packet.h; isosurfaces only, MIP ignores it). The images
@@ -170,6 +181,9 @@ struct FrameSpec {
         return (effects & ~effect::kTransparent) | (anyTransparent() ? effect::kTransparent : 0);
     }
 };
+
+// The lights of a frame whose spec gives none: a key and a fill light in the camera's frame.
+std::vector<Light> defaultLights(const Camera& camera);
 
 struct VolumeView {
     const volume::MacrocellGrid* grid = nullptr;  // over the region; not owned

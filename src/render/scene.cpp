@@ -93,8 +93,8 @@ Status parseInto(const json& j, Scene& s) {
     VMDSM_TRY(r.keys(j, "",
                      {"description", "dataset", "mode", "isovalue", "surfaces", "camera", "image",
                       "lights", "ambient", "diffuse", "effects", "phong", "depth_cue", "mip", "dvr",
-                      "transfer_function", "background", "method", "view", "macrocells", "packets",
-                      "shadow_bias", "surface_early_termination", "samples_per_pixel"}));
+                      "transfer_function", "background", "method", "normals", "view", "macrocells",
+                      "packets", "shadow_bias", "surface_early_termination", "samples_per_pixel"}));
     FrameSpec& f = s.frame;
     std::string text;
     VMDSM_TRY(r.string(j, "description", "", text));
@@ -174,8 +174,13 @@ Status parseInto(const json& j, Scene& s) {
                 if (!a[i].contains("position")) return fail(w, ".position: missing");
                 if (a[i].contains("direction"))
                     return fail(w, ".direction: a point light has a position, not a direction");
+            } else if (type == "headlight") {
+                l.type = LightType::kHeadlight;
+                if (a[i].contains("position") || a[i].contains("direction"))
+                    return fail(w, ": a headlight follows the view; it has no direction or position");
             } else {
-                return fail(w, ".type: unknown light type \"", type, "\" (known: directional, point)");
+                return fail(w, ".type: unknown light type \"", type,
+                            "\" (known: directional, point, headlight)");
             }
             VMDSM_TRY(r.vec3(a[i], "direction", w, l.direction));
             VMDSM_TRY(r.vec3(a[i], "position", w, l.position));
@@ -261,6 +266,13 @@ Status parseInto(const json& j, Scene& s) {
         if (!parsed) return parsed.error();
         f.method = *parsed;
     }
+    if (j.contains("normals")) {
+        std::string n;
+        VMDSM_TRY(r.string(j, "normals", "", n));
+        if (n == "cell") f.normals = Normals::kCell;
+        else if (n == "smooth") f.normals = Normals::kSmooth;
+        else return fail("normals: unknown \"", n, "\" (known: cell, smooth)");
+    }
     if (j.contains("view")) {
         std::string v;
         VMDSM_TRY(r.string(j, "view", "", v));
@@ -318,7 +330,8 @@ unknown key, a wrong type or a bad value is an error naming the file and the fie
                +z up. The camera of a session file or of the viewer works as it is
   image        {"width": 512, "height": 512, "tile": 16}
   lights       [{"type": "directional", "direction": [x, y, z]} or {"type": "point", "position":
-               [x, y, z]}, optional "color", "intensity"]; none: a headlight
+               [x, y, z]} or {"type": "headlight"}, optional "color", "intensity"]; none: a key
+               light from above left of the camera and a weak fill light, moving with it
   effects      any of ["lambertian" (always on), "phong", "shadows", "depth_cue"], or the viewer's
                {"phong": true, ...}; one not listed costs nothing (no shadow rays without "shadows")
   phong        {"specular": 0.4, "shininess": 32}
@@ -337,6 +350,8 @@ unknown key, a wrong type or a bad value is an error naming the file and the fie
                fixed per pixel (the image stays the same for any threads or DSM mode)
   ambient 0.15, diffuse 0.85, background [r, g, b], shadow_bias 0.05 (voxels), macrocells true,
   method       "exact" (default), "exact-float", "reference", "neubauer:K", "linear", "sampled:DT"
+  normals      "cell" (default: the hit cell's trilinear gradient, exact, terraced on 8-bit data)
+               or "smooth" (central differences at the cell's corners, interpolated)
   view         "shaded" (default), "normal", "tiles", "bricks", "tiles+bricks" (paper Figure 6)
   packets      false (default) | true: primary rays in packets of 8 (same image; incomplete)
 Full reference: docs/renderer.md. Command-line options override the scene's values.)";

@@ -52,6 +52,7 @@
 #include "render/mip_solver.h"
 #include "render/ray.h"
 #include "render/sampled_solver.h"
+#include "render/smooth_gradient.h"
 #include "render/surface_solver.h"
 #include "volume/macrocell_grid.h"
 #include "volume/voxel_access.h"
@@ -88,6 +89,7 @@ struct TraversalSetup {
     // evaluates every cell the walk reaches: the exhaustive reference the tests compare with.
     bool mipSkips = true;
     const DvrTable* dvr = nullptr;  // DVR frames: the transfer function's table (not owned)
+    bool smoothNormals = false;     // crossings' normals by smoothGradient (Normals::kSmooth)
 
     static TraversalSetup from(const FrameContext& frame);
     static TraversalSetup make(const VolumeView& volume, const std::vector<double>& isovalues,
@@ -261,6 +263,7 @@ inline TraversalSetup TraversalSetup::from(const FrameContext& frame) {
     if (frame.spec().mode != Mode::kIsosurface) iso.clear();
     TraversalSetup s = make(frame.volume(), iso, frame.spec().method, frame.spec().useMacrocells);
     s.dvr = frame.dvr();
+    s.smoothNormals = frame.spec().normals == Normals::kSmooth;
     return s;
 }
 
@@ -570,7 +573,10 @@ Crossing Traverser<A>::makeCrossing(const int64_t cell[3], const volume::CellCor
         c.voxel[a] = double(setup_.origin[a]) + double(cell[a]) + local[a];
     double corners[8], g[3];
     for (int i = 0; i < 8; ++i) corners[i] = cc.v[i];
-    trilinearGradient(corners, local, g);
+    if (setup_.smoothNormals)
+        smoothGradient(access_, setup_.origin, setup_.grid->volumeDims(), cell, local, g);
+    else
+        trilinearGradient(corners, local, g);
     Vec3 gw(g[0] * setup_.invSpacing[0], g[1] * setup_.invSpacing[1], g[2] * setup_.invSpacing[2]);
     double scale = 1;
     for (int i = 0; i < 8; ++i) scale = std::max(scale, std::abs(corners[i]));

@@ -1,6 +1,6 @@
 // `vmdsm render DATASET -o out.png`: no scene file. The defaults are the viewer's isovalue (Otsu's
 // threshold, computed here with the viewer's own code), the framing of the data's bounds and a
-// headlight; each scene field can be given as an option instead, and an option satisfies a field
+// key and a fill light; each scene field can be given as an option instead, and an option satisfies a field
 // the scene requires (the image from options equals the image from a scene file, byte for byte);
 // a file that is not a bricked dataset gets the hint "run vmdsm brick first".
 #include <gtest/gtest.h>
