@@ -311,6 +311,7 @@ TEST(TransparentSurfaces, ShadowsPassThroughByTheTransmittance) {
     FrameSpec s = rayScene({-5, 4.3, 4.6}, {20, 4.3, 4.6});
     s.ambient = 0;
     s.diffuse = 1;  // the normals face the light: n·L = 1 exactly
+    s.lights = {Light{LightType::kHeadlight}};  // (the default is a key light off the view)
     s.surfaces = {Surface{10, sheet, 0.5}, Surface{30, wall, 1.0}};
     RenderCounters k;
     expectColor(renderOne(s, vol->view(), vol->access(), &k),
